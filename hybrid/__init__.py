@@ -1,0 +1,19 @@
+"""hybrid: coupled N-body (REBOUND/IAS15) + SPH (numba) simulations of stars meeting black
+holes, with sub-grid accretion feedback on the black hole.
+
+Public API::
+
+    import hybrid
+    scene = hybrid.Scene.from_toml("data/scenes/orbit.toml", ["orbit.periastron=2.0"])
+    sim = hybrid.Simulation(scene)          # or hybrid.run(scene, out="runs/x")
+    sim.run()
+    sim.diagnostics["sep_core"]
+"""
+from hybrid.scene import Scene, SceneError, load_scene
+from hybrid.driver import Simulation, run
+from hybrid.io.snapshot import read_snapshot as load_snapshot
+from hybrid.units import get_units
+
+__version__ = "0.1.0"
+__all__ = ["Scene", "SceneError", "Simulation", "run", "load_scene", "load_snapshot",
+           "get_units", "__version__"]

@@ -1,0 +1,253 @@
+"""The run loop: the only place that knows the order of a step.
+
+A :class:`Simulation` is built from a resolved :class:`hybrid.scene.Scene`. The scene's stage
+list (``Scene.stages()``) is read once and fills the driver's slots; a slot whose stage is
+absent is ``None`` and costs nothing.
+
+Orbit-only scenes (``star.point_mass = true``) have a single stage, ``nbody.ias15``: the
+point masses are advanced by REBOUND from output time to output time, and IAS15 chooses its
+own steps. Coupled scenes use the operator-split Bridge (Fujii et al. 2007, PASJ 59, 1095):
+kick (dt/2), drift (SPH step for gas, ``integrate`` for point masses), kick (dt/2).
+
+Outputs (run directory of DESIGN.md): ``scene.toml`` (resolved), ``diagnostics.csv`` (a row
+per ``output.diagnostics_dt`` and one at the end), ``snapshots/snap_NNNN.h5`` (one at t = 0,
+one per ``output.snapshot_dt``, one at the end) and ``checkpoint.h5``.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+
+from hybrid.initial import build_initial
+from hybrid.io.checkpoint import write_checkpoint
+from hybrid.io.diagnostics import COLUMNS, DiagnosticsWriter
+from hybrid.io.snapshot import write_snapshot
+from hybrid.nbody import PointMasses
+from hybrid.scene import Scene, SceneError
+from hybrid.state import RunState
+from hybrid.units import get_units
+
+__all__ = ["Simulation", "run", "RunDirectoryError"]
+
+# Two times closer than this fraction of the output interval are the same output time.
+_TIME_EPS = 1e-9
+
+
+class RunDirectoryError(ValueError):
+    """The output directory cannot be used (it already holds a run)."""
+
+
+class Simulation:
+    """One run of a scene.
+
+    Parameters
+    ----------
+    scene : a validated Scene
+    out : run directory, or None to keep everything in memory (notebooks, tests)
+    overwrite : allow ``out`` to hold an earlier run (its files are replaced)
+
+    The diagnostics are available as arrays (``sim.diagnostics``), the point masses through
+    ``sim.point_mass_state()`` and the gas as ``sim.gas`` (a GasState), all in code units
+    (see :mod:`hybrid.units`). ``sim.add_output_callback(fn)`` calls ``fn(sim, row)`` at each
+    diagnostics output.
+    """
+
+    def __init__(self, scene: Scene, out: str | Path | None = None, *, overwrite: bool = False):
+        scene.validate()
+        self.scene = scene
+        self.units = get_units(scene.units.constants)
+        self.stages = scene.stages()
+        slots = {s.slot for s in self.stages}
+        if "hydro" in slots:
+            raise SceneError("initial.kind", "SPH gas is not available in this version yet")
+        self.out = Path(out) if out is not None else None
+        if self.out is not None:
+            _check_run_directory(self.out, overwrite)
+        gas, pts = build_initial(scene)
+        self.points: Optional[PointMasses] = None
+        if pts is not None:
+            self.points = PointMasses(pts["masses"], pts["positions"], pts["velocities"],
+                                      pts["kinds"], pts["softenings"])
+        self.state = RunState(gas=gas)
+        self._callbacks: list[Callable] = []
+        self._rows: dict[str, list] = {c: [] for c in COLUMNS}
+        self._diag_writer: Optional[DiagnosticsWriter] = None
+        self._started = False
+
+    # -- public API -----------------------------------------------------------------------------
+    @property
+    def t(self) -> float:
+        return self.state.t
+
+    @property
+    def gas(self):
+        return self.state.gas
+
+    @property
+    def diagnostics(self) -> dict[str, np.ndarray]:
+        """All diagnostics rows so far as column arrays (code units)."""
+        return {k: np.asarray(v) for k, v in self._rows.items()}
+
+    def add_output_callback(self, fn: Callable) -> None:
+        """Call ``fn(sim, row)`` after every diagnostics row."""
+        self._callbacks.append(fn)
+
+    def point_mass_state(self) -> dict:
+        """Point masses as arrays: masses (n,), positions (n, 3), velocities (n, 3), kinds."""
+        if self.points is None:
+            return None
+        return {"masses": self.points.masses(), "positions": self.points.positions(),
+                "velocities": self.points.velocities(), "kinds": list(self.points.kinds),
+                "softenings": self.points.softenings}
+
+    def run(self, t_end: float | None = None) -> "Simulation":
+        """Advance to t_end (default: run.t_end), writing outputs on schedule."""
+        t_end = self.scene.run.t_end if t_end is None else float(t_end)
+        self._start()
+        try:
+            while self.state.t < t_end * (1 - 1e-15) and self.state.steps < \
+                    self.scene.run.max_steps:
+                self._advance(min(self._next_output_time(), t_end))
+                self._scheduled_outputs()
+            self._final_outputs()
+        finally:
+            self.close()
+        return self
+
+    def step(self) -> "Simulation":
+        """Advance by one step (orbit-only: to the next output time) and do due outputs."""
+        self._start()
+        self._advance(min(self._next_output_time(), self.scene.run.t_end))
+        self._scheduled_outputs()
+        return self
+
+    def close(self) -> None:
+        if self._diag_writer is not None:
+            self._diag_writer.close()
+            self._diag_writer = None
+
+    # -- the step ---------------------------------------------------------------------------
+    def _advance(self, t_target: float) -> None:
+        """Advance the state to t_target (an output time or t_end)."""
+        if self.state.gas is None:
+            # Orbit-only: IAS15 takes its own steps up to the exact output time.
+            steps0 = self.points.steps_done
+            self.points.integrate(t_target)
+            self.state.steps += self.points.steps_done - steps0
+            self.state.dt = self.points.dt_last
+            self.state.t = t_target
+
+    # -- outputs ----------------------------------------------------------------------------
+    def _start(self) -> None:
+        if self._started:
+            return
+        self._started = True
+        o, st = self.scene.output, self.state
+        st.next_diagnostics, st.next_snapshot, st.next_checkpoint = 0.0, 0.0, o.checkpoint_dt
+        if self.out is not None:
+            (self.out / "snapshots").mkdir(parents=True, exist_ok=True)
+            self.scene.write(self.out / "scene.toml")
+            self._diag_writer = DiagnosticsWriter(self.out / "diagnostics.csv")
+        self._scheduled_outputs()
+
+    def _next_output_time(self) -> float:
+        st = self.state
+        return min(st.next_diagnostics, st.next_snapshot, st.next_checkpoint)
+
+    @staticmethod
+    def _due(t: float, t_event: float, interval: float) -> bool:
+        return t >= t_event - _TIME_EPS * interval
+
+    @staticmethod
+    def _after(t: float, interval: float) -> float:
+        """The first multiple of interval strictly after t (multiples avoid drift)."""
+        k = np.floor(t / interval + _TIME_EPS) + 1.0
+        return float(k * interval)
+
+    def _scheduled_outputs(self) -> None:
+        st, o = self.state, self.scene.output
+        if self._due(st.t, st.next_diagnostics, o.diagnostics_dt):
+            self._write_diagnostics()
+            st.next_diagnostics = self._after(st.t, o.diagnostics_dt)
+        if self._due(st.t, st.next_snapshot, o.snapshot_dt):
+            self._write_snapshot()
+            st.next_snapshot = self._after(st.t, o.snapshot_dt)
+        if self._due(st.t, st.next_checkpoint, o.checkpoint_dt):
+            self._write_checkpoint()
+            st.next_checkpoint = self._after(st.t, o.checkpoint_dt)
+
+    def _final_outputs(self) -> None:
+        st = self.state
+        if not self._rows["t"] or self._rows["t"][-1] != st.t:
+            self._write_diagnostics()
+        if st.extra.get("last_snapshot_t") != st.t:
+            self._write_snapshot()
+        self._write_checkpoint()
+
+    def measure(self) -> dict:
+        """The diagnostics row for the current state (code units)."""
+        st = self.state
+        row = {c: 0.0 for c in COLUMNS}
+        row.update(t=st.t, dt=st.dt, steps=st.steps, e_fb_cum=st.e_fb_cum)
+        p = np.zeros(3)
+        lz = 0.0
+        e_kin = e_pot = 0.0
+        if self.points is not None:
+            m, x, v = self.points.masses(), self.points.positions(), self.points.velocities()
+            e_kin_pm = self.points.kinetic_energy()
+            e_kin += e_kin_pm
+            e_pot += self.points.energy() - e_kin_pm
+            p += (m[:, None] * v).sum(axis=0)
+            lz += float(np.sum(m * (x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0])))
+            ibh = self.points.index("bh")
+            if ibh >= 0:
+                row["bh_mass"] = m[ibh]
+                istar = self.points.index("star")
+                if istar >= 0:
+                    row["sep_core"] = float(np.linalg.norm(x[istar] - x[ibh]))
+        row.update(e_kin=e_kin, e_pot=e_pot, e_tot=e_kin + e_pot, px=p[0], py=p[1], pz=p[2],
+                   lz=lz)
+        return row
+
+    def _write_diagnostics(self) -> None:
+        row = self.measure()
+        for k, v in row.items():
+            self._rows[k].append(v)
+        if self._diag_writer is not None:
+            self._diag_writer.write(row)
+        for fn in self._callbacks:
+            fn(self, row)
+
+    def _write_snapshot(self) -> None:
+        st = self.state
+        if self.out is not None:
+            path = self.out / "snapshots" / f"snap_{st.n_snapshot:04d}.h5"
+            write_snapshot(path, time=st.t, units=self.units, scene=self.scene, gas=st.gas,
+                           point_masses=self.point_mass_state())
+        st.n_snapshot += 1
+        st.extra["last_snapshot_t"] = st.t
+
+    def _write_checkpoint(self) -> None:
+        if self.out is not None:
+            blob = self.points.to_bytes() if self.points is not None else None
+            write_checkpoint(self.out / "checkpoint.h5", self.state, self.scene, blob)
+
+
+def _check_run_directory(out: Path, overwrite: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise RunDirectoryError(f"--out {out}: exists and is not a directory")
+    if (out / "scene.toml").exists() and not overwrite:
+        raise RunDirectoryError(f"--out {out}: already holds a run (scene.toml); choose "
+                                "another directory or pass --overwrite")
+
+
+def run(scene: Scene | str | Path, out: str | Path | None = None, *,
+        overrides: list[str] | None = None, overwrite: bool = False) -> Simulation:
+    """Build and run a scene (a Scene or a TOML path) to its run.t_end; return the Simulation."""
+    if not isinstance(scene, Scene):
+        scene = Scene.from_toml(scene, overrides)
+    elif overrides:
+        scene = scene.with_overrides(overrides)
+    return Simulation(scene, out, overwrite=overwrite).run()

@@ -1,0 +1,1 @@
+"""Input/output: atomic writes, HDF5 snapshots (GADGET/SWIFT layout), diagnostics, checkpoints."""

@@ -1,0 +1,142 @@
+"""Point masses on REBOUND: the only module in `hybrid` that imports rebound.
+
+The black hole, a point-mass star (orbit-only runs), stellar-core sinks and companions all live
+in one REBOUND simulation integrated with IAS15 (Rein & Spiegel 2015, MNRAS 446, 1424), in code
+units (G = 1). The SPH side talks to it through arrays only: positions, velocities and masses
+are read and written with REBOUND's serialisation calls, and coupling forces arrive as velocity
+kicks between ``integrate`` calls (never as Python force callbacks inside IAS15, which
+evaluates forces ~20 times a step and stalls on the jumps a callback would introduce).
+
+REBOUND >= 5.2, < 6 (the 5.x API differs from 4.x).
+"""
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import rebound
+
+__all__ = ["PointMasses", "REBOUND_VERSION", "rebound_citation"]
+
+REBOUND_VERSION = rebound.__version__
+
+KINDS = ("bh", "star", "core", "companion")
+
+
+def rebound_citation() -> str:
+    """References for what the point-mass integration uses."""
+    return ("REBOUND: Rein & Liu 2012, A&A 537, A128; IAS15: Rein & Spiegel 2015, "
+            "MNRAS 446, 1424")
+
+
+class PointMasses:
+    """A set of point masses integrated by REBOUND/IAS15.
+
+    Parameters
+    ----------
+    masses : (n,) masses [Msun]
+    positions, velocities : (n, 3) [Rsun], [Rsun / t_unit]
+    kinds : n names from ``KINDS`` ("bh", "star", "core", "companion")
+    softenings : (n,) softening lengths of each point mass's gravity on gas [Rsun]
+                 (not used between point masses, which REBOUND treats unsoftened)
+    """
+
+    def __init__(self, masses, positions, velocities, kinds, softenings=None):
+        masses = np.ascontiguousarray(masses, dtype=np.float64)
+        n = masses.shape[0]
+        positions = np.ascontiguousarray(positions, dtype=np.float64).reshape(n, 3)
+        velocities = np.ascontiguousarray(velocities, dtype=np.float64).reshape(n, 3)
+        for k in kinds:
+            if k not in KINDS:
+                raise ValueError(f"point-mass kind {k!r}: must be one of {KINDS}")
+        self.kinds = list(kinds)
+        self.softenings = (np.zeros(n) if softenings is None
+                           else np.ascontiguousarray(softenings, dtype=np.float64))
+        sim = rebound.Simulation()
+        sim.G = 1.0
+        sim.integrator = "ias15"
+        sim.exact_finish_time = 1
+        for i in range(n):
+            sim.add(m=masses[i], x=positions[i, 0], y=positions[i, 1], z=positions[i, 2],
+                    vx=velocities[i, 0], vy=velocities[i, 1], vz=velocities[i, 2])
+        self._sim = sim
+
+    # -- state as arrays -------------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        return self._sim.N
+
+    @property
+    def t(self) -> float:
+        return self._sim.t
+
+    @property
+    def steps_done(self) -> int:
+        return int(self._sim.steps_done)
+
+    @property
+    def dt_last(self) -> float:
+        """Size of IAS15's last step."""
+        return float(self._sim.dt_last_done)
+
+    def index(self, kind: str) -> int:
+        """Index of the first point mass of a kind (-1 if none)."""
+        return self.kinds.index(kind) if kind in self.kinds else -1
+
+    def masses(self) -> np.ndarray:
+        out = np.empty(self.n)
+        self._sim.serialize_particle_data(m=out)
+        return out
+
+    def positions(self) -> np.ndarray:
+        out = np.empty((self.n, 3))
+        self._sim.serialize_particle_data(xyz=out)
+        return out
+
+    def velocities(self) -> np.ndarray:
+        out = np.empty((self.n, 3))
+        self._sim.serialize_particle_data(vxvyvz=out)
+        return out
+
+    def set_velocities(self, v: np.ndarray) -> None:
+        self._sim.set_serialized_particle_data(vxvyvz=np.ascontiguousarray(v, np.float64))
+
+    def set_masses(self, m: np.ndarray) -> None:
+        self._sim.set_serialized_particle_data(m=np.ascontiguousarray(m, np.float64))
+
+    # -- evolution ---------------------------------------------------------------------------
+    def integrate(self, t: float) -> None:
+        """Advance to exactly time t with IAS15."""
+        self._sim.integrate(t, exact_finish_time=1)
+
+    def kick(self, dv: np.ndarray) -> None:
+        """Add velocity increments dv, shape (n, 3), to the point masses."""
+        self.set_velocities(self.velocities() + dv)
+
+    def set_step_hint(self, dt: float) -> None:
+        """Set IAS15's next trial step (above the coupling step, so one chunk = one step)."""
+        self._sim.dt = float(dt)
+
+    # -- diagnostics -------------------------------------------------------------------------
+    def energy(self) -> float:
+        """Kinetic plus mutual (unsoftened) potential energy of the point masses."""
+        return float(self._sim.energy())
+
+    def kinetic_energy(self) -> float:
+        v = self.velocities()
+        return float(0.5 * np.sum(self.masses() * np.einsum("ij,ij->i", v, v)))
+
+    def momentum(self) -> np.ndarray:
+        return (self.masses()[:, None] * self.velocities()).sum(axis=0)
+
+    # -- checkpoints ---------------------------------------------------------------------------
+    def to_bytes(self) -> bytes:
+        """The complete REBOUND state (including IAS15's internals) for an exact restart."""
+        return pickle.dumps((self._sim, self.kinds, self.softenings))
+
+    @classmethod
+    def from_bytes(cls, blob: bytes) -> "PointMasses":
+        sim, kinds, soft = pickle.loads(blob)
+        obj = cls.__new__(cls)
+        obj._sim, obj.kinds, obj.softenings = sim, list(kinds), np.asarray(soft)
+        return obj

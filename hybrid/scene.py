@@ -1,0 +1,522 @@
+"""Scenes: the typed, validated description of one run.
+
+A scene is a set of sections, one dataclass each ([run], [units], [initial], [star], [bh],
+[orbit], [sph], [eos], [gravity], [accretion], [output]); see docs/scenes.md and DESIGN.md
+"Scene keys". A section that is absent switches its physics off. Scenes are loaded from TOML,
+built in Python, overridden by ``section.key=value`` strings (the CLI's ``--set``), and written
+back fully resolved (every key of every present section, defaults filled in), so that a run
+directory's ``scene.toml`` reproduces the run.
+
+Every bad input raises :class:`SceneError` naming the key and the allowed range; nothing is
+written before a scene has validated.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field, fields
+import math
+import os
+from pathlib import Path
+import tomllib
+from typing import Any, Optional
+
+__all__ = ["Scene", "SceneError", "SECTIONS", "load_scene", "scene_from_dict"]
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One entry of a scene's pipeline: a name, the driver slot it fills, its reference."""
+
+    name: str
+    slot: str
+    reference: str
+
+
+class SceneError(ValueError):
+    """Bad scene input; ``key`` is the dotted key at fault (``orbit.periastron``)."""
+
+    def __init__(self, key: str, message: str):
+        self.key = key
+        super().__init__(f"{key}: {message}")
+
+
+def _p(default, doc: str, *, lo=None, lo_open=False, hi=None, hi_open=False, choices=None,
+       unit: str = "", optional: bool = False):
+    """A scene parameter: default, one-line doc, allowed range or choices, unit."""
+    return field(default=default, metadata=dict(doc=doc, lo=lo, lo_open=lo_open, hi=hi,
+                                                 hi_open=hi_open, choices=choices, unit=unit,
+                                                 optional=optional))
+
+
+# --------------------------------------------------------------------------------------------
+# Sections
+# --------------------------------------------------------------------------------------------
+@dataclass
+class RunParams:
+    t_end: float = _p(1000.0, "end time of the run", lo=0.0, lo_open=True, unit="t_unit")
+    max_steps: int = _p(100_000_000, "stop after this many steps", lo=1)
+    seed: int = _p(12345, "random seed (particle placement, sweeps)", lo=0)
+    name: str = _p("run", "name of the run (used in file headers)")
+    dt_floor: float = _p(1e-9, "stop with a crash snapshot if the step falls below this",
+                         lo=0.0, unit="t_unit")
+
+
+@dataclass
+class UnitsParams:
+    constants: str = _p("iau", "physical constant set", choices=("iau", "starsmasher"))
+
+
+@dataclass
+class InitialParams:
+    kind: str = _p("encounter", "what to set up",
+                   choices=("encounter", "star", "sod", "sedov", "evrard"))
+    resolution: int = _p(256, "test boxes: particles per unit length (left state for sod)", lo=2)
+
+
+@dataclass
+class StarParams:
+    mass: float = _p(8.0, "stellar mass", lo=0.0, lo_open=True, unit="Msun")
+    radius: float = _p(3.821, "stellar radius", lo=0.0, lo_open=True, unit="Rsun")
+    point_mass: bool = _p(False, "treat the star as a REBOUND point mass (orbit only, no SPH)")
+    profile: str = _p("polytrope", "'polytrope' or the path of a MESA / StarSmasher-TWIN profile")
+    polytrope_n: float = _p(3.0, "polytropic index", lo=0.0, hi=5.0, hi_open=True)
+    n_particles: int = _p(10_000, "number of SPH particles", lo=1)
+    relax: bool = _p(True, "relax the star before the run")
+    mu: float = _p(0.62, "mean molecular weight when the profile has no composition",
+                   lo=0.0, lo_open=True)
+    core_mass: float = _p(0.0, "mass of a point-mass stellar core (0: none)", lo=0.0, unit="Msun")
+    core_softening: float = _p(0.0, "softening length of the core point mass", lo=0.0,
+                               unit="Rsun")
+
+
+@dataclass
+class BHParams:
+    mass: float = _p(15.0, "black-hole mass", lo=0.0, lo_open=True, unit="Msun")
+    softening: float = _p(0.1, "softening length of gas <-> BH gravity", lo=0.0, unit="Rsun")
+
+
+@dataclass
+class OrbitParams:
+    periastron: float = _p(3.9, "periastron separation q", lo=0.0, lo_open=True, unit="Rsun")
+    semimajor_axis: Optional[float] = _p(None, "semimajor axis a (> q bound, < 0 hyperbolic); "
+                                         "give this or eccentricity", unit="Rsun", optional=True)
+    eccentricity: Optional[float] = _p(None, "eccentricity e (< 1 bound, 1 parabolic, > 1 "
+                                       "hyperbolic); give this or semimajor_axis", lo=0.0,
+                                       optional=True)
+    separation: float = _p(10.0, "start separation on the incoming branch", lo=0.0,
+                           lo_open=True, unit="Rsun")
+
+
+@dataclass
+class SPHParams:
+    kernel: str = _p("wendland_c4", "smoothing kernel (support 2h)",
+                     choices=("wendland_c4", "cubic_spline"))
+    n_neighbours: int = _p(64, "target number of neighbours inside 2h", lo=8)
+    hfloor: float = _p(0.0, "smallest smoothing length (thesis eq. 3.1, c)", lo=0.0,
+                       unit="Rsun")
+    hceiling: float = _p(math.inf, "largest smoothing length (thesis eq. 3.1, a + c)",
+                         lo=0.0, lo_open=True, unit="Rsun")
+    courant: float = _p(0.3, "safety factor of all timestep criteria", lo=0.0, lo_open=True,
+                        hi=1.0)
+    av_alpha: float = _p(1.0, "artificial viscosity alpha", lo=0.0)
+    av_beta: float = _p(2.0, "artificial viscosity beta", lo=0.0)
+    balsara: bool = _p(True, "Balsara (1995) shear switch on the viscosity")
+    viscosity: str = _p("standard", "viscosity form: Monaghan 1992 ('standard') or "
+                        "signal-velocity (Monaghan 1997, 'signal')",
+                        choices=("standard", "signal"))
+
+
+@dataclass
+class EOSParams:
+    kind: str = _p("ideal", "equation of state", choices=("ideal", "ideal+radiation"))
+    gamma: float = _p(5.0 / 3.0, "adiabatic index of the gas", lo=1.0, lo_open=True)
+
+
+@dataclass
+class GravityParams:
+    self_gravity: bool = _p(True, "gas self-gravity (Barnes-Hut tree)")
+    theta: float = _p(0.5, "tree opening angle", lo=0.0, hi=1.5)
+
+
+@dataclass
+class AccretionParams:
+    model: str = _p("none", "feedback deposition model", choices=("none", "PK", "S", "T", "K"))
+    alpha_bondi: float = _p(100.0, "Bondi-Hoyle boost factor alpha (thesis eq. 2.14a)",
+                            lo=0.0, lo_open=True)
+    alpha_edd: float = _p(1.0, "Eddington scaling alpha_E (thesis eq. 2.14b)", lo=0.0,
+                          lo_open=True)
+    eps_r: float = _p(0.1, "radiative efficiency", lo=0.0, lo_open=True, hi=1.0)
+    eps_f: float = _p(0.05, "feedback coupling efficiency", lo=0.0, hi=1.0)
+    r_fb: float = _p(4.0, "feedback radius of the S and T models", lo=0.0, lo_open=True,
+                     unit="Rsun")
+    grow_mass: bool = _p(False, "add the accreted mass to the BH")
+    swallow_radius: float = _p(0.0, "swallow gas inside this radius (0: never)", lo=0.0,
+                               unit="Rsun")
+
+
+@dataclass
+class OutputParams:
+    snapshot_dt: float = _p(10.0, "interval between snapshots", lo=0.0, lo_open=True,
+                            unit="t_unit")
+    diagnostics_dt: float = _p(0.1, "interval between diagnostics rows", lo=0.0, lo_open=True,
+                               unit="t_unit")
+    checkpoint_dt: float = _p(100.0, "interval between checkpoints", lo=0.0, lo_open=True,
+                              unit="t_unit")
+
+
+SECTIONS: dict[str, type] = {
+    "run": RunParams,
+    "units": UnitsParams,
+    "initial": InitialParams,
+    "star": StarParams,
+    "bh": BHParams,
+    "orbit": OrbitParams,
+    "sph": SPHParams,
+    "eos": EOSParams,
+    "gravity": GravityParams,
+    "accretion": AccretionParams,
+    "output": OutputParams,
+}
+# Sections that are always present (defaults when absent from the TOML).
+ALWAYS = ("run", "units", "initial", "output")
+
+
+# --------------------------------------------------------------------------------------------
+# Value checking
+# --------------------------------------------------------------------------------------------
+def _type_name(t) -> str:
+    return {float: "a number", int: "an integer", bool: "true or false", str: "a string"}[t]
+
+
+def _base_type(f: dataclasses.Field):
+    t = f.type if not isinstance(f.type, str) else eval(f.type, globals())  # noqa: S307
+    if t in (float, int, bool, str):
+        return t
+    return float  # Optional[float]
+
+
+def _coerce(key: str, f: dataclasses.Field, value: Any):
+    """Check type and range of one value; return it in its canonical type."""
+    t = _base_type(f)
+    meta = f.metadata
+    if value is None:
+        if meta.get("optional"):
+            return None
+        raise SceneError(key, "a value is required")
+    if t is bool:
+        if not isinstance(value, bool):
+            raise SceneError(key, f"got {value!r}: must be true or false")
+        return value
+    if t is str:
+        if not isinstance(value, str):
+            raise SceneError(key, f"got {value!r}: must be a string")
+    elif t is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            if isinstance(value, float) and value.is_integer():
+                value = int(value)
+            else:
+                raise SceneError(key, f"got {value!r}: must be an integer")
+    elif t is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise SceneError(key, f"got {value!r}: must be a number")
+        value = float(value)
+        if math.isnan(value):
+            raise SceneError(key, "got nan: must be a number")
+    choices = meta.get("choices")
+    if choices is not None and value not in choices:
+        raise SceneError(key, f"got {value!r}: must be one of {', '.join(map(repr, choices))}")
+    lo, hi = meta.get("lo"), meta.get("hi")
+    unit = f" {meta['unit']}" if meta.get("unit") else ""
+    if lo is not None and (value < lo or (meta.get("lo_open") and value == lo)):
+        op = ">" if meta.get("lo_open") else ">="
+        rng = f"must be {op} {lo:g}{unit}"
+        if hi is not None:
+            rng += f" and {'<' if meta.get('hi_open') else '<='} {hi:g}"
+        raise SceneError(key, f"got {value!r}: {rng}")
+    if hi is not None and (value > hi or (meta.get("hi_open") and value == hi)):
+        op = "<" if meta.get("hi_open") else "<="
+        raise SceneError(key, f"got {value!r}: must be {op} {hi:g}{unit}")
+    return value
+
+
+def _build_section(name: str, values: dict):
+    cls = SECTIONS[name]
+    known = {f.name: f for f in fields(cls)}
+    if not isinstance(values, dict):
+        raise SceneError(name, f"must be a table [{name}], got {values!r}")
+    kwargs = {}
+    for k, v in values.items():
+        if k not in known:
+            raise SceneError(f"{name}.{k}",
+                             f"unknown key (known keys of [{name}]: {', '.join(known)})")
+        kwargs[k] = _coerce(f"{name}.{k}", known[k], v)
+    return cls(**kwargs)
+
+
+# --------------------------------------------------------------------------------------------
+# Scene
+# --------------------------------------------------------------------------------------------
+@dataclass
+class Scene:
+    """A fully typed run description. ``None`` for a section means that physics is off."""
+
+    run: RunParams = field(default_factory=RunParams)
+    units: UnitsParams = field(default_factory=UnitsParams)
+    initial: InitialParams = field(default_factory=InitialParams)
+    output: OutputParams = field(default_factory=OutputParams)
+    star: Optional[StarParams] = None
+    bh: Optional[BHParams] = None
+    orbit: Optional[OrbitParams] = None
+    sph: Optional[SPHParams] = None
+    eos: Optional[EOSParams] = None
+    gravity: Optional[GravityParams] = None
+    accretion: Optional[AccretionParams] = None
+    # Where relative profile paths are resolved from (the TOML file's folder); not a key.
+    base_dir: Path = field(default_factory=Path.cwd, repr=False, compare=False)
+
+    # -- construction ---------------------------------------------------------------------
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike, overrides: list[str] | None = None) -> "Scene":
+        """Load a TOML scene file and apply ``section.key=value`` overrides."""
+        path = Path(path)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise SceneError("scene", f"cannot read {path}: {exc.strerror}") from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise SceneError("scene", f"{path} is not valid TOML: {exc}") from None
+        return scene_from_dict(data, overrides, base_dir=path.resolve().parent)
+
+    def with_overrides(self, overrides: list[str]) -> "Scene":
+        """A new scene with ``section.key=value`` overrides applied (and validated)."""
+        return scene_from_dict(self.to_dict(), overrides, base_dir=self.base_dir)
+
+    def replace(self, **sections) -> "Scene":
+        """A validated copy with whole sections replaced (``scene.replace(bh=None)``)."""
+        new = dataclasses.replace(self, **sections)
+        new.validate()
+        return new
+
+    # -- queries -----------------------------------------------------------------------------
+    def sections(self) -> dict[str, Any]:
+        """Present sections, in canonical order."""
+        return {name: getattr(self, name) for name in SECTIONS if getattr(self, name) is not None}
+
+    @property
+    def has_gas(self) -> bool:
+        """True when SPH particles exist (a star that is not a point mass, or a test box)."""
+        if self.initial.kind in ("sod", "sedov", "evrard"):
+            return True
+        return self.star is not None and not self.star.point_mass
+
+    def profile_path(self) -> Optional[Path]:
+        """The resolved path of a tabulated stellar profile, or None for a polytrope."""
+        if self.star is None or self.star.profile == "polytrope":
+            return None
+        p = Path(os.path.expandvars(os.path.expanduser(self.star.profile)))
+        return p if p.is_absolute() else (self.base_dir / p)
+
+    @property
+    def point_mass_kinds(self) -> tuple[str, ...]:
+        """Kinds of REBOUND point masses the scene creates, in creation order."""
+        kinds = []
+        if self.bh is not None:
+            kinds.append("bh")
+        if self.star is not None and self.initial.kind in ("encounter", "star"):
+            if self.star.point_mass:
+                kinds.append("star")
+            elif self.star.core_mass > 0:
+                kinds.append("core")
+        return tuple(kinds)
+
+    def stages(self) -> tuple["Stage", ...]:
+        """The ordered stage list this scene switches on (built once, then cached).
+
+        A stage that is off is absent: no tree without self-gravity, no BH pass without
+        [accretion], no SPH when the star is a point mass. The driver fills its slots from
+        this list and never asks the scene again.
+        """
+        cached = self.__dict__.get("_stages")
+        if cached is not None and cached[0] == self.to_dict():
+            return cached[1]
+        out = []
+        if self.has_gas:
+            sph = self.sph or SPHParams()
+            eos = self.eos or EOSParams()
+            out.append(Stage("sph.density", "hydro",
+                             f"h-rho summation, {sph.n_neighbours} neighbours, grad-h "
+                             "(Springel & Hernquist 2002; Price 2012)"))
+            out.append(Stage("eos." + eos.kind.replace("+", "_"), "hydro",
+                             "ideal gas" if eos.kind == "ideal" else
+                             "ideal gas + radiation (thesis eq. 1.9)"))
+            out.append(Stage("sph.forces", "hydro",
+                             f"grad-h momentum and energy, {sph.kernel} kernel, viscosity "
+                             f"{sph.viscosity} alpha={sph.av_alpha:g} beta={sph.av_beta:g}"
+                             + (" + Balsara switch (Balsara 1995)" if sph.balsara else "")))
+            if self.gravity is not None and self.gravity.self_gravity:
+                out.append(Stage("gravity.tree", "self_gravity",
+                                 f"Barnes-Hut tree, theta={self.gravity.theta:g}, kernel-"
+                                 "softened (Barnes & Hut 1986; Price & Monaghan 2007)"))
+            if self.point_mass_kinds:
+                out.append(Stage("gravity.point_mass", "coupling",
+                                 "softened gas <-> point-mass forces, Bridge kicks "
+                                 "(Fujii et al. 2007)"))
+            if self.bh is not None and self.accretion is not None:
+                out.append(Stage(f"bh.accretion.{self.accretion.model}", "bh",
+                                 "Bondi-Hoyle capped at Eddington (thesis eqs. 2.14-2.16)"))
+            out.append(Stage("sph.timestep", "timestep",
+                             f"Courant, force and du/dt limits, C = {sph.courant:g}"))
+        if self.point_mass_kinds:
+            out.append(Stage("nbody.ias15", "nbody",
+                             f"REBOUND IAS15 for {', '.join(self.point_mass_kinds)} "
+                             "(Rein & Spiegel 2015)"))
+        stages = tuple(out)
+        self.__dict__["_stages"] = (self.to_dict(), stages)
+        return stages
+
+    # -- validation -----------------------------------------------------------------------
+    def validate(self) -> "Scene":
+        """Cross-section checks that single keys cannot express. Returns self."""
+        kind = self.initial.kind
+        if kind == "encounter":
+            for sec in ("star", "bh", "orbit"):
+                if getattr(self, sec) is None:
+                    raise SceneError(sec, f"initial.kind = 'encounter' needs a [{sec}] section")
+        if kind == "star" and self.star is None:
+            raise SceneError("star", "initial.kind = 'star' needs a [star] section")
+        if self.orbit is not None:
+            self._validate_orbit()
+        if self.star is not None:
+            if self.star.core_mass >= self.star.mass:
+                raise SceneError("star.core_mass", f"got {self.star.core_mass!r}: must be < "
+                                 f"star.mass = {self.star.mass:g} Msun")
+            if self.star.core_mass > 0 and self.star.core_softening <= 0:
+                raise SceneError("star.core_softening",
+                                 "must be > 0 Rsun when star.core_mass > 0")
+            p = self.profile_path()
+            if p is not None and not p.is_file():
+                raise SceneError("star.profile", f"profile file not found: {p}")
+        if self.sph is not None and self.sph.hfloor >= self.sph.hceiling:
+            raise SceneError("sph.hfloor", f"got {self.sph.hfloor!r}: must be < sph.hceiling "
+                             f"= {self.sph.hceiling:g} Rsun")
+        if self.accretion is not None and self.accretion.model != "none" and self.bh is None:
+            raise SceneError("accretion.model", "needs a [bh] section")
+        return self
+
+    def _validate_orbit(self):
+        o = self.orbit
+        if (o.semimajor_axis is None) == (o.eccentricity is None):
+            raise SceneError("orbit.semimajor_axis",
+                             "give exactly one of orbit.semimajor_axis and orbit.eccentricity")
+        q = o.periastron
+        if o.semimajor_axis is not None:
+            a = o.semimajor_axis
+            if 0.0 <= a < q or a == 0.0:
+                raise SceneError("orbit.semimajor_axis",
+                                 f"got {a!r}: must be >= orbit.periastron = {q:g} Rsun "
+                                 "(bound) or < 0 (hyperbolic)")
+            e = 1.0 - q / a
+        else:
+            e = o.eccentricity
+        if o.separation < q:
+            raise SceneError("orbit.separation", f"got {o.separation!r}: must be >= "
+                             f"orbit.periastron = {q:g} Rsun")
+        if e < 1.0:
+            apo = q * (1.0 + e) / (1.0 - e)
+            if o.separation > apo * (1.0 + 1e-12):
+                raise SceneError("orbit.separation",
+                                 f"got {o.separation!r}: must be <= the apoastron {apo:.6g} "
+                                 "Rsun of the bound orbit")
+
+    # -- serialisation ------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Every key of every present section (None values, i.e. unset options, left out)."""
+        out = {}
+        for name, sec in self.sections().items():
+            out[name] = {k: v for k, v in dataclasses.asdict(sec).items() if v is not None}
+        return out
+
+    def to_toml(self) -> str:
+        """The fully resolved scene as TOML text."""
+        lines = ["# hybrid scene, fully resolved", ""]
+        for name, values in self.to_dict().items():
+            lines.append(f"[{name}]")
+            cls = SECTIONS[name]
+            docs = {f.name: f.metadata.get("doc", "") + (f" [{f.metadata['unit']}]"
+                                                        if f.metadata.get("unit") else "")
+                    for f in fields(cls)}
+            for k, v in values.items():
+                lines.append(f"{k} = {_toml_value(v)}".ljust(36) + f"  # {docs.get(k, '')}")
+            lines.append("")
+        return "\n".join(lines)
+
+    def write(self, path: str | os.PathLike) -> None:
+        """Write the resolved scene to ``path`` atomically."""
+        from hybrid.io.atomic import atomic_write_text
+
+        atomic_write_text(path, self.to_toml())
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    raise TypeError(f"cannot write {v!r} to TOML")
+
+
+def _parse_override(item: str) -> tuple[str, str, Any]:
+    if "=" not in item:
+        raise SceneError(item, "an override must look like section.key=value")
+    key, raw = item.split("=", 1)
+    key = key.strip()
+    if key.count(".") != 1:
+        raise SceneError(key, "an override key must look like section.key")
+    section, name = key.split(".")
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw  # a bare word is a string: --set star.profile=path/to/file
+    return section, name, value
+
+
+def scene_from_dict(data: dict, overrides: list[str] | None = None, *,
+                    base_dir: Path | None = None) -> Scene:
+    """Build and validate a Scene from nested dicts (as parsed from TOML) plus overrides."""
+    data = {k: dict(v) if isinstance(v, dict) else v for k, v in data.items()}
+    for item in overrides or []:
+        section, name, value = _parse_override(item)
+        if section not in SECTIONS:
+            raise SceneError(f"{section}.{name}", f"unknown section [{section}] (known: "
+                             f"{', '.join(SECTIONS)})")
+        data.setdefault(section, {})[name] = value
+    kwargs = {}
+    for section, values in data.items():
+        if section not in SECTIONS:
+            raise SceneError(section, f"unknown section (known: {', '.join(SECTIONS)})")
+        kwargs[section] = _build_section(section, values)
+    # An orbit given by eccentricity through --set replaces a semimajor axis from the file
+    # and vice versa: the override is what the user asked for last.
+    if "orbit" in kwargs and overrides:
+        keys = [_parse_override(o)[:2] for o in overrides]
+        o = kwargs["orbit"]
+        if ("orbit", "eccentricity") in keys and ("orbit", "semimajor_axis") not in keys:
+            o.semimajor_axis = None
+        if ("orbit", "semimajor_axis") in keys and ("orbit", "eccentricity") not in keys:
+            o.eccentricity = None
+    scene = Scene(**kwargs, base_dir=base_dir or Path.cwd())
+    return scene.validate()
+
+
+def load_scene(path: str | os.PathLike, overrides: list[str] | None = None) -> Scene:
+    """Load and validate a scene from a TOML file (see :meth:`Scene.from_toml`)."""
+    return Scene.from_toml(path, overrides)

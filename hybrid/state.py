@@ -1,0 +1,86 @@
+"""Simulation state: structure-of-arrays gas, plus the run's clock and counters.
+
+Everything needed for an exact restart lives in :class:`RunState` (the gas arrays, the
+point-mass blob from :mod:`hybrid.nbody`, time, step counters, output counters and the
+cumulative energy ledger), so a checkpoint is this object written to HDF5 and nothing else.
+
+Conventions (docs/conventions.md): float64 arrays, positions and vectors shape (N, 3), code units
+(G = 1, Msun, Rsun, t_unit); ``u`` is specific internal energy, ``du_fb`` the feedback heating
+rate per unit mass.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from typing import Optional
+
+import numpy as np
+
+__all__ = ["GasState", "RunState"]
+
+
+@dataclass
+class GasState:
+    """SPH particles as arrays. Shapes: vectors (N, 3), scalars (N,)."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+    mass: np.ndarray
+    u: np.ndarray
+    h: np.ndarray
+    rho: np.ndarray = None
+    mu: np.ndarray = None          # mean molecular weight per particle
+    ids: np.ndarray = None
+    acc: np.ndarray = None         # total acceleration (hydro + gravity)
+    du: np.ndarray = None          # du/dt from SPH (adiabatic + viscous)
+    du_fb: np.ndarray = None       # du/dt from BH feedback
+    pot: np.ndarray = None         # gravitational potential per unit mass (gas + point masses)
+    omega: np.ndarray = None       # grad-h correction Omega_i (Springel & Hernquist 2002)
+    pressure: np.ndarray = None
+    cs: np.ndarray = None
+    divv: np.ndarray = None
+    curlv: np.ndarray = None
+
+    def __post_init__(self):
+        f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+        self.pos = f64(self.pos).reshape(-1, 3)
+        n = self.pos.shape[0]
+        self.vel = f64(self.vel).reshape(n, 3)
+        self.mass = f64(np.broadcast_to(self.mass, (n,)))
+        self.u = f64(np.broadcast_to(self.u, (n,)))
+        self.h = f64(np.broadcast_to(self.h, (n,)))
+        for name in ("rho", "du", "du_fb", "pot", "omega", "pressure", "cs", "divv", "curlv"):
+            a = getattr(self, name)
+            setattr(self, name, np.zeros(n) if a is None else f64(np.broadcast_to(a, (n,))))
+        self.mu = np.full(n, 0.62) if self.mu is None else f64(np.broadcast_to(self.mu, (n,)))
+        self.acc = np.zeros((n, 3)) if self.acc is None else f64(self.acc).reshape(n, 3)
+        self.ids = (np.arange(1, n + 1, dtype=np.int64) if self.ids is None
+                    else np.ascontiguousarray(self.ids, dtype=np.int64))
+
+    @property
+    def n(self) -> int:
+        return self.pos.shape[0]
+
+    # Arrays a restart needs; the rest are recomputed from these by one force evaluation.
+    RESTART = ("pos", "vel", "mass", "u", "h", "mu", "ids", "acc", "du", "du_fb", "rho")
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    def copy(self) -> "GasState":
+        return GasState(**{k: np.array(v) for k, v in self.arrays().items()})
+
+
+@dataclass
+class RunState:
+    """Clock, counters and ledgers of a run: with the gas and point masses, a full restart."""
+
+    t: float = 0.0
+    steps: int = 0
+    dt: float = 0.0
+    e_fb_cum: float = 0.0          # cumulative feedback energy injected [E_unit]
+    n_snapshot: int = 0            # index of the next snapshot file
+    next_snapshot: float = 0.0
+    next_diagnostics: float = 0.0
+    next_checkpoint: float = 0.0
+    extra: dict = field(default_factory=dict)
+    gas: Optional[GasState] = None

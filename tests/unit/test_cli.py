@@ -1,0 +1,105 @@
+"""hybrid.cli: bad input exits 2 with one line naming the key, and writes nothing."""
+import subprocess
+import sys
+
+import pytest
+
+ORBIT = """
+[initial]
+kind = "encounter"
+[star]
+point_mass = true
+{star}
+[bh]
+{bh}
+[orbit]
+{orbit}
+[run]
+t_end = 1.0
+"""
+
+GOOD = dict(star="", bh="mass = 15.0", orbit="periastron = 3.9\nsemimajor_axis = 20.0")
+
+BROKEN = [
+    ("bh.mass", dict(GOOD, bh="mass = 0.0")),
+    ("bh.mass", dict(GOOD, bh="mass = -5")),
+    ("star.mass", dict(GOOD, star="mass = 0")),
+    ("orbit.periastron", dict(GOOD, orbit="periastron = -1.0\nsemimajor_axis = 20.0")),
+    ("orbit.separation", dict(GOOD, orbit="periastron = 3.9\nsemimajor_axis = 20.0\n"
+                                          "separation = 2.0")),
+    ("orbit.separation", dict(GOOD, orbit="periastron = 3.9\nsemimajor_axis = 5.0")),
+    ("orbit.semimajor_axis", dict(GOOD, orbit="periastron = 3.9")),
+    ("orbit.semimajor_axis", dict(GOOD, orbit="periastron = 3.9\nsemimajor_axis = 1.0")),
+    ("star.profile", dict(GOOD, star='profile = "no_such_profile.data"')),
+    ("bh.mass", dict(GOOD, bh='mass = "fifteen"')),
+    ("bh.spin", dict(GOOD, bh="mass = 15.0\nspin = 0.5")),
+    ("star.point_mass", dict(GOOD, star='point_mass = "yes"')),
+]
+
+
+def _run(args, cwd):
+    return subprocess.run([sys.executable, "-m", "hybrid.cli", *args], cwd=cwd,
+                          capture_output=True, text=True, timeout=120)
+
+
+def _assert_clean_failure(res, key, out):
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1, res.stderr
+    assert lines[0].startswith("error: ") and key in lines[0]
+    assert "Traceback" not in res.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("key, parts", BROKEN, ids=[f"{k}-{i}" for i, (k, _) in
+                                                     enumerate(BROKEN)])
+def test_broken_scene_exits_2(tmp_path, key, parts):
+    path = tmp_path / "scene.toml"
+    # the first line of ORBIT's [star] already sets point_mass; drop it when overridden
+    text = ORBIT.format(**parts)
+    if "point_mass =" in parts["star"]:
+        text = text.replace("point_mass = true\n", "", 1)
+    path.write_text(text)
+    out = tmp_path / "run"
+    _assert_clean_failure(_run(["run", str(path), "--out", str(out)], tmp_path), key, out)
+
+
+@pytest.mark.parametrize("override, key", [
+    ("orbit.periastron=0", "orbit.periastron"),
+    ("orbit.periastorn=3", "orbit.periastorn"),
+    ("nosuch.key=1", "nosuch.key"),
+    ("sph.kernel=gaussian", "sph.kernel"),
+    ("run.t_end=abc", "run.t_end"),
+    ("bh.mass", "bh.mass"),
+])
+def test_bad_override_exits_2(tmp_path, scenes_dir, override, key):
+    out = tmp_path / "run"
+    res = _run(["run", str(scenes_dir / "orbit.toml"), "--out", str(out), "--set", override],
+               tmp_path)
+    _assert_clean_failure(res, key, out)
+
+
+def test_missing_and_malformed_scene_files(tmp_path):
+    out = tmp_path / "run"
+    _assert_clean_failure(_run(["run", "nope.toml", "--out", str(out)], tmp_path), "scene",
+                          out)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[bh\nmass = 1")
+    _assert_clean_failure(_run(["run", str(bad), "--out", str(out)], tmp_path), "scene", out)
+
+
+def test_existing_run_is_not_overwritten(tmp_path, scenes_dir):
+    out = tmp_path / "run"
+    args = ["run", str(scenes_dir / "orbit.toml"), "--out", str(out), "--set",
+            "run.t_end=0.5", "--quiet"]
+    assert _run(args, tmp_path).returncode == 0
+    before = (out / "diagnostics.csv").read_bytes()
+    res = _run(args + ["--set", "run.t_end=0.7"], tmp_path)
+    assert res.returncode == 2 and "--out" in res.stderr
+    assert (out / "diagnostics.csv").read_bytes() == before
+
+
+def test_info_lists_stages(scenes_dir, tmp_path):
+    res = _run(["info", str(scenes_dir / "orbit.toml")], tmp_path)
+    assert res.returncode == 0
+    assert "nbody.ias15" in res.stdout and "Rein & Spiegel 2015" in res.stdout
