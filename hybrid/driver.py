@@ -15,6 +15,7 @@ one per ``output.snapshot_dt``, one at the end) and ``checkpoint.h5``.
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -60,12 +61,21 @@ class Simulation:
         self.units = get_units(scene.units.constants)
         self.stages = scene.stages()
         slots = {s.slot for s in self.stages}
-        if "hydro" in slots:
-            raise SceneError("initial.kind", "SPH gas is not available in this version yet")
+        if "self_gravity" in slots or "coupling" in slots:
+            raise SceneError("gravity.self_gravity" if "self_gravity" in slots else "bh",
+                             "gas gravity (self-gravity, gas <-> point masses) is not "
+                             "available in this version yet")
         self.out = Path(out) if out is not None else None
         if self.out is not None:
             _check_run_directory(self.out, overwrite)
-        gas, pts = build_initial(scene)
+        gas, pts, box = build_initial(scene)
+        self.box = box
+        # Slots filled once from the stage list; an absent stage is None and costs nothing.
+        self.hydro = None
+        if "hydro" in slots:
+            from hybrid.sph.hydro import Hydro
+
+            self.hydro = Hydro(scene.sph, scene.eos, self.units, box)
         self.points: Optional[PointMasses] = None
         if pts is not None:
             self.points = PointMasses(pts["masses"], pts["positions"], pts["velocities"],
@@ -131,6 +141,22 @@ class Simulation:
     # -- the step ---------------------------------------------------------------------------
     def _advance(self, t_target: float) -> None:
         """Advance the state to t_target (an output time or t_end)."""
+        if self.state.gas is not None:
+            st = self.state
+            while st.t < t_target and st.steps < self.scene.run.max_steps:
+                dt = self.hydro.timestep(st.gas)
+                if dt < self.scene.run.dt_floor:
+                    self._crash(f"timestep {dt:.3e} fell below run.dt_floor = "
+                                f"{self.scene.run.dt_floor:g}")
+                # land exactly on the output time: split what is left into equal steps no
+                # longer than the stable one (never stretch a step past its limit)
+                n_left = math.ceil((t_target - st.t) / dt * (1 - 1e-12))
+                dt = (t_target - st.t) / max(n_left, 1)
+                self._kdk(dt)
+                st.dt = dt
+                st.steps += 1
+                st.t = t_target if n_left <= 1 else st.t + dt
+            return
         if self.state.gas is None:
             # Orbit-only: IAS15 takes its own steps up to the exact output time.
             steps0 = self.points.steps_done
@@ -139,11 +165,46 @@ class Simulation:
             self.state.dt = self.points.dt_last
             self.state.t = t_target
 
+    def _forces(self) -> None:
+        """All accelerations and heating rates at the current positions."""
+        gas = self.state.gas
+        self.hydro.compute(gas)
+
+    def _kdk(self, dt: float) -> None:
+        """One kick-drift-kick leapfrog step (second order; Springel 2005 sec. 4)."""
+        gas = self.state.gas
+        self.hydro.sort_particles(gas)
+        half = 0.5 * dt
+        gas.vel += half * gas.acc
+        gas.u += half * gas.du
+        gas.pos += dt * gas.vel
+        self.hydro.wrap(gas.pos)
+        # forces need v and u at the end of the step: predict them with the old derivatives
+        v_half, u_half = gas.vel.copy(), gas.u.copy()
+        gas.vel += half * gas.acc
+        gas.u += half * gas.du
+        np.maximum(gas.u, 0.0, out=gas.u)
+        self._forces()
+        gas.vel[:] = v_half + half * gas.acc
+        gas.u[:] = u_half + half * gas.du
+        if np.any(gas.u < 0.0):
+            self._crash("negative internal energy (step too long for du/dt)")
+
+    def _crash(self, reason: str) -> None:
+        """Stop with a crash snapshot rather than crawl or continue with bad values."""
+        if self.out is not None:
+            write_snapshot(self.out / "snapshots" / "crash.h5", time=self.state.t,
+                           units=self.units, scene=self.scene, gas=self.state.gas,
+                           point_masses=self.point_mass_state(), box_size=self.box[0])
+        raise FloatingPointError(f"run stopped at t = {self.state.t:.6g}: {reason}")
+
     # -- outputs ----------------------------------------------------------------------------
     def _start(self) -> None:
         if self._started:
             return
         self._started = True
+        if self.state.gas is not None:
+            self._forces()
         o, st = self.scene.output, self.state
         st.next_diagnostics, st.next_snapshot, st.next_checkpoint = 0.0, 0.0, o.checkpoint_dt
         if self.out is not None:
@@ -207,7 +268,15 @@ class Simulation:
                 istar = self.points.index("star")
                 if istar >= 0:
                     row["sep_core"] = float(np.linalg.norm(x[istar] - x[ibh]))
-        row.update(e_kin=e_kin, e_pot=e_pot, e_tot=e_kin + e_pot, px=p[0], py=p[1], pz=p[2],
+        if self.state.gas is not None:
+            gas = self.state.gas
+            ek, ei = self.hydro.energies(gas)
+            e_kin += ek
+            row["e_int"] = ei
+            p += (gas.mass[:, None] * gas.vel).sum(axis=0)
+            lz += float(np.sum(gas.mass * (gas.pos[:, 0] * gas.vel[:, 1]
+                                           - gas.pos[:, 1] * gas.vel[:, 0])))
+        row.update(e_kin=e_kin, e_pot=e_pot, e_tot=e_kin + e_pot + row["e_int"], px=p[0], py=p[1], pz=p[2],
                    lz=lz)
         return row
 
@@ -225,7 +294,8 @@ class Simulation:
         if self.out is not None:
             path = self.out / "snapshots" / f"snap_{st.n_snapshot:04d}.h5"
             write_snapshot(path, time=st.t, units=self.units, scene=self.scene, gas=st.gas,
-                           point_masses=self.point_mass_state())
+                           point_masses=self.point_mass_state(),
+                           box_size=float(self.box[0]))
         st.n_snapshot += 1
         st.extra["last_snapshot_t"] = st.t
 

@@ -2,15 +2,17 @@
 
 ``initial.kind`` picks the set-up: "encounter" (BH + star on the orbit of [orbit]), "star"
 (an isolated star), and the test boxes of the SPH validation suite ("sod", "sedov", "evrard").
-Each builder returns ``(gas, point_masses)``: a :class:`hybrid.state.GasState` or None, and a
-dict of point-mass arrays (``masses, positions, velocities, kinds, softenings``) or None.
+Each builder returns ``(gas, point_masses, box)``: a :class:`hybrid.state.GasState` or None,
+a dict of point-mass arrays (``masses, positions, velocities, kinds, softenings``) or None, and
+the periodic box (3,) (0 along open axes).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from hybrid.orbit import TwoBodyOrbit
-from hybrid.scene import Scene, SceneError
+from hybrid.state import GasState
+from hybrid.scene import EOSParams, Scene, SceneError
 
 __all__ = ["build_initial"]
 
@@ -36,9 +38,62 @@ def _encounter(scene: Scene):
     if scene.star.point_mass:
         pts = _points([scene.bh.mass, scene.star.mass], pos, vel, ["bh", "star"],
                       [scene.bh.softening, 0.0])
-        return None, pts
+        return None, pts, np.zeros(3)
     raise SceneError("star.point_mass", "SPH stars are not available in this version yet; "
                      "set star.point_mass = true")
 
 
-_BUILDERS = {"encounter": _encounter}
+def _lattice(nx, ny, nz, dx, x0):
+    """Cubic lattice of nx * ny * nz points spaced dx, corner cell centred at x0 + dx/2."""
+    i, j, k = np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij")
+    pts = np.stack([i.ravel(), j.ravel(), k.ravel()], axis=1) + 0.5
+    return pts * dx + np.asarray(x0, dtype=float)
+
+
+def _sod(scene: Scene):
+    """Sod (1978) shock tube in 3D: rho 1 | 0.125, P 1 | 0.1, at rest, interface at x = 0.
+
+    Periodic box x in [-1, 1) with a cross-section of 16 left-state spacings; equal particle
+    masses, so the right lattice is twice as coarse. The second interface at x = +-1 sends its
+    waves into |x| > 0.6 by t = 0.2, leaving -0.4 < x < 0.4 clean.
+    """
+    res = scene.initial.resolution
+    gamma = (scene.eos or EOSParams()).gamma
+    dxl = 1.0 / res
+    # 16 left spacings across: the right state's kernel radius (2h ~ 3.1 of its 2x coarser
+    # spacings at 128 neighbours) must stay below half the periodic width
+    width = 16 * dxl
+    left = _lattice(res, 16, 16, dxl, (-1.0, -0.5 * width, -0.5 * width))
+    right = _lattice(res // 2, 8, 8, 2 * dxl, (0.0, -0.5 * width, -0.5 * width))
+    pos = np.concatenate([left, right])
+    n_l = len(left)
+    rho = np.where(np.arange(len(pos)) < n_l, 1.0, 0.125)
+    p = np.where(np.arange(len(pos)) < n_l, 1.0, 0.1)
+    m = 1.0 * dxl**3
+    h = 1.2 * dxl * (1.0 / rho) ** (1 / 3)
+    gas = GasState(pos=pos, vel=np.zeros_like(pos), mass=np.full(len(pos), m),
+                   u=p / ((gamma - 1) * rho), h=h, rho=rho)
+    return gas, None, np.array([2.0, width, width])
+
+
+def _wave(scene: Scene):
+    """Smooth test: a standing sound wave, rho = 1 + A sin(2 pi x) (A = initial.amplitude),
+    adiabatic (P = rho^gamma / gamma, so c_s = 1 in the mean), in a periodic box x in [-0.5,
+    0.5) with 8 spacings across; particles displaced to the density (Lagrangian map)."""
+    res = scene.initial.resolution
+    gamma = (scene.eos or EOSParams()).gamma
+    amp = scene.initial.amplitude
+    dx = 1.0 / res
+    width = 8 * dx
+    pos = _lattice(res, 8, 8, dx, (-0.5, -0.5 * width, -0.5 * width))
+    # x0 -> x with dx/dx0 = 1 / rho(x): first-order Lagrangian displacement
+    k = 2 * np.pi
+    pos[:, 0] += amp / k * np.cos(k * pos[:, 0])
+    rho = 1.0 + amp * np.sin(k * pos[:, 0])
+    u = rho ** (gamma - 1) / (gamma * (gamma - 1))
+    gas = GasState(pos=pos, vel=np.zeros_like(pos), mass=np.full(len(pos), dx**3), u=u,
+                   h=1.55 * dx, rho=rho)
+    return gas, None, np.array([1.0, width, width])
+
+
+_BUILDERS = {"encounter": _encounter, "sod": _sod, "wave": _wave}

@@ -69,8 +69,9 @@ class UnitsParams:
 @dataclass
 class InitialParams:
     kind: str = _p("encounter", "what to set up",
-                   choices=("encounter", "star", "sod", "sedov", "evrard"))
+                   choices=("encounter", "star", "sod", "sedov", "evrard", "wave"))
     resolution: int = _p(256, "test boxes: particles per unit length (left state for sod)", lo=2)
+    amplitude: float = _p(0.01, "wave: relative density amplitude", lo=0.0, hi=0.5)
 
 
 @dataclass
@@ -111,7 +112,8 @@ class OrbitParams:
 class SPHParams:
     kernel: str = _p("wendland_c4", "smoothing kernel (support 2h)",
                      choices=("wendland_c4", "cubic_spline"))
-    n_neighbours: int = _p(64, "target number of neighbours inside 2h", lo=8)
+    n_neighbours: int = _p(128, "target number of neighbours inside 2h (Wendland C4 needs "
+                           "~100+, Dehnen & Aly 2012; cubic spline ~58)", lo=8)
     hfloor: float = _p(0.0, "smallest smoothing length (thesis eq. 3.1, c)", lo=0.0,
                        unit="Rsun")
     hceiling: float = _p(math.inf, "largest smoothing length (thesis eq. 3.1, a + c)",
@@ -307,7 +309,7 @@ class Scene:
     @property
     def has_gas(self) -> bool:
         """True when SPH particles exist (a star that is not a point mass, or a test box)."""
-        if self.initial.kind in ("sod", "sedov", "evrard"):
+        if self.initial.kind in ("sod", "sedov", "evrard", "wave"):
             return True
         return self.star is not None and not self.star.point_mass
 

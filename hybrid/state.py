@@ -41,7 +41,10 @@ class GasState:
     curlv: np.ndarray = None
 
     def __post_init__(self):
-        f64 = lambda a: np.ascontiguousarray(a, dtype=np.float64)  # noqa: E731
+        def f64(a):
+            # own, writeable, C-contiguous float64 (numba kernels write into these)
+            return np.require(a, np.float64, ["C", "W", "O"])
+
         self.pos = f64(self.pos).reshape(-1, 3)
         n = self.pos.shape[0]
         self.vel = f64(self.vel).reshape(n, 3)
@@ -62,6 +65,12 @@ class GasState:
 
     # Arrays a restart needs; the rest are recomputed from these by one force evaluation.
     RESTART = ("pos", "vel", "mass", "u", "h", "mu", "ids", "acc", "du", "du_fb", "rho")
+
+    def reorder(self, order: np.ndarray) -> None:
+        """Permute every per-particle array by ``order`` (IDs travel with the particles)."""
+        for f in fields(self):
+            a = getattr(self, f.name)
+            setattr(self, f.name, np.ascontiguousarray(a[order]))
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {f.name: getattr(self, f.name) for f in fields(self)}

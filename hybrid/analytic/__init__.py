@@ -1,0 +1,1 @@
+"""Exact references for tests and notebooks: Riemann problems, Sedov blast waves, Kepler."""

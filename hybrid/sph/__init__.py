@@ -1,0 +1,1 @@
+"""SPH gas dynamics: kernels, tree neighbour search, density (h-rho), forces, EOS, timestep."""

@@ -1,0 +1,75 @@
+"""Equations of state: pressure and sound speed from (rho, u).
+
+* ideal gas: P = (gamma - 1) rho u, c^2 = gamma P / rho;
+* ideal gas + radiation (thesis eq. 1.9): u = 3/2 k T / (mu m_H) + a T^4 / rho, solved for T
+  per particle (the quartic, by Newton from an upper bound so it converges monotonically),
+  P = rho k T / (mu m_H) + a T^4 / 3, c^2 = Gamma_1 P / rho with
+  Gamma_1 = (32 - 24 beta - 3 beta^2) / (24 - 21 beta), beta = P_gas / P (Chandrasekhar 1939;
+  as StarSmasher's pressure.f).
+
+Constants are passed in code units: ``k_over_mh`` = k_B / m_H (specific energy per K) and
+``a_rad`` (energy density per K^4), from :class:`hybrid.units.UnitSystem`. Note eq. 1.9
+assumes a monatomic ideal gas (gamma = 5/3) for the gas part.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+__all__ = ["ideal_eos", "ideal_radiation_eos", "temperature_gas_radiation",
+           "u_gas_radiation"]
+
+
+@nb.njit(cache=True, parallel=True)
+def ideal_eos(rho, u, gamma, pressure, cs):
+    """P = (gamma - 1) rho u; c_s = sqrt(gamma P / rho). Writes pressure, cs (N,)."""
+    for i in nb.prange(rho.shape[0]):
+        p = (gamma - 1.0) * rho[i] * u[i]
+        pressure[i] = p
+        cs[i] = math.sqrt(gamma * p / rho[i]) if p > 0.0 else 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def temperature_gas_radiation(rho, u, mu, k_over_mh, a_rad):
+    """T from u = 3/2 (k/m_H) T / mu + a T^4 / rho (Newton from above; monotone)."""
+    if u <= 0.0:
+        return 0.0
+    b = 1.5 * k_over_mh / mu
+    c = a_rad / rho
+    # both single-component solutions bound T from above; f is increasing and convex
+    t = min(u / b, (u / c) ** 0.25)
+    for _ in range(100):
+        t3 = t * t * t
+        f = c * t3 * t + b * t - u
+        df = 4.0 * c * t3 + b
+        dt = f / df
+        t -= dt
+        if abs(dt) <= 1e-15 * t:
+            break
+    return t
+
+
+@nb.njit(cache=True, parallel=True)
+def ideal_radiation_eos(rho, u, mu, k_over_mh, a_rad, pressure, cs, temperature):
+    """Gas + radiation pressure and sound speed (thesis eq. 1.9). Writes (N,) outputs."""
+    for i in nb.prange(rho.shape[0]):
+        t = temperature_gas_radiation(rho[i], u[i], mu[i], k_over_mh, a_rad)
+        temperature[i] = t
+        pg = rho[i] * k_over_mh * t / mu[i]
+        pr = a_rad * t * t * t * t / 3.0
+        p = pg + pr
+        pressure[i] = p
+        if p > 0.0:
+            beta = pg / p
+            g1 = (32.0 - 24.0 * beta - 3.0 * beta * beta) / (24.0 - 21.0 * beta)
+            cs[i] = math.sqrt(g1 * p / rho[i])
+        else:
+            cs[i] = 0.0
+
+
+def u_gas_radiation(rho, temperature, mu, k_over_mh, a_rad):
+    """Specific internal energy of eq. 1.9 (inverse of temperature_gas_radiation)."""
+    t = np.asarray(temperature, dtype=np.float64)
+    return 1.5 * k_over_mh * t / mu + a_rad * t**4 / rho

@@ -1,0 +1,105 @@
+"""The hydro stage: density, EOS, forces and the timestep limits, for the driver to call.
+
+Built once per Simulation from the scene's [sph] and [eos] sections (constants coerced to
+plain floats and ints here, at the Python edge, so the kernels compile once).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hybrid.sph.density import compute_density
+from hybrid.sph.eos import ideal_eos, ideal_radiation_eos
+from hybrid.sph.forces import VISCOSITY_IDS, hydro_forces, velocity_derivatives
+from hybrid.sph.kernels import KERNEL_IDS
+from hybrid.sph.neighbours import neighbour_lists
+from hybrid.scene import EOSParams, SPHParams
+
+__all__ = ["Hydro"]
+
+
+class Hydro:
+    """SPH hydrodynamics for one scene: ``compute(gas)`` fills rho, h, P, c_s, acc, du."""
+
+    def __init__(self, sph: SPHParams | None, eos: EOSParams | None, units, box=None):
+        self.p = sph or SPHParams()
+        self.eos = eos or EOSParams()
+        self.kid = KERNEL_IDS[self.p.kernel]
+        self.visc = VISCOSITY_IDS[self.p.viscosity]
+        self.box = np.zeros(3) if box is None else np.asarray(box, np.float64)
+        self.k_over_mh = units.temperature_factor()
+        self.a_rad = units.a_rad_code()
+        self.temperature = None
+        self.vsig = None
+        self.tree = None
+
+    def wrap(self, pos: np.ndarray) -> None:
+        """Map positions into the periodic box [-L/2, L/2) along periodic axes."""
+        for d in range(3):
+            L = self.box[d]
+            if L > 0:
+                pos[:, d] -= L * np.floor(pos[:, d] / L + 0.5)
+
+    def sort_particles(self, gas) -> None:
+        """Put particles in tree (spatial) order so neighbour walks read memory in sequence.
+
+        Measured on the res-128 Sod tube (20736 particles): lists + density 0.15 s -> see
+        docs/performance.md. Call between steps only (it permutes every gas array).
+        """
+        from hybrid.sph.tree import build_tree
+
+        gas.reorder(build_tree(gas.pos).perm)
+
+    def compute(self, gas) -> None:
+        """Density (updating h), EOS, velocity derivatives, hydro accelerations and du/dt.
+
+        Overwrites gas.acc with the hydro acceleration (gravity adds to it afterwards).
+        """
+        p = self.p
+        rho, omega, tree = compute_density(gas.pos, gas.mass, gas.h, kid=self.kid,
+                                           n_ngb=p.n_neighbours, hfloor=p.hfloor,
+                                           hceiling=p.hceiling, box=self.box)
+        self.tree = tree
+        gas.rho, gas.omega = rho, omega
+        periodic = self.box[self.box > 0]
+        if periodic.size and 2.0 * gas.h.max() >= 0.5 * periodic.min():
+            raise ValueError(f"kernel radius 2h = {2 * gas.h.max():.4g} reaches half the "
+                             f"periodic box ({periodic.min():.4g}): widen the box or lower "
+                             "sph.n_neighbours")
+        self.equation_of_state(gas)
+        off, flat = neighbour_lists(tree, gas.pos, 2.0 * gas.h, self.box, True)
+        velocity_derivatives(gas.pos, gas.vel, gas.mass, gas.h, gas.rho, off, flat, self.box,
+                             self.kid, gas.divv, gas.curlv)
+        if self.vsig is None or self.vsig.shape[0] != gas.n:
+            self.vsig = np.zeros(gas.n)
+        hydro_forces(gas.pos, gas.vel, gas.mass, gas.h, gas.rho, gas.omega, gas.pressure,
+                     gas.cs, gas.divv, gas.curlv, off, flat, self.box, self.kid,
+                     float(p.av_alpha), float(p.av_beta), bool(p.balsara), self.visc,
+                     gas.acc, gas.du, self.vsig)
+
+    def equation_of_state(self, gas) -> None:
+        if self.eos.kind == "ideal":
+            ideal_eos(gas.rho, gas.u, float(self.eos.gamma), gas.pressure, gas.cs)
+        else:
+            if self.temperature is None or self.temperature.shape[0] != gas.n:
+                self.temperature = np.zeros(gas.n)
+            ideal_radiation_eos(gas.rho, gas.u, gas.mu, self.k_over_mh, self.a_rad,
+                                gas.pressure, gas.cs, self.temperature)
+
+    def timestep(self, gas) -> float:
+        """Global step: min over particles of the Courant (C h / v_sig), force
+        (C sqrt(h / |a|)) and energy (C u / |du/dt| where du/dt < 0) limits, C = sph.courant."""
+        c = self.p.courant
+        h = gas.h
+        dt_cfl = np.min(h / np.maximum(self.vsig, 1e-300))
+        amag = np.sqrt(np.einsum("ij,ij->i", gas.acc, gas.acc))
+        dt_f = np.min(np.sqrt(h / np.maximum(amag, 1e-300)))
+        # only cooling limits the step: heating cannot drive u negative
+        cooling = gas.du < 0.0
+        dt_u = np.min(gas.u[cooling] / -gas.du[cooling]) if cooling.any() else np.inf
+        return float(c * min(dt_cfl, dt_f, dt_u))
+
+    def energies(self, gas) -> tuple[float, float]:
+        v2 = np.einsum("ij,ij->i", gas.vel, gas.vel)
+        return float(0.5 * np.sum(gas.mass * v2)), float(np.sum(gas.mass * gas.u))

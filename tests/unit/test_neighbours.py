@@ -1,0 +1,56 @@
+"""Tree neighbour search against brute force, open and periodic, on clustered particles."""
+import numpy as np
+import pytest
+
+from hybrid.sph.neighbours import neighbour_lists
+from hybrid.sph.tree import build_tree
+
+
+def _brute(pos, radius, box, symmetric):
+    d = pos[None, :, :] - pos[:, None, :]
+    for k in range(3):
+        if box[k] > 0:
+            d[..., k] -= box[k] * np.round(d[..., k] / box[k])
+    r = np.sqrt((d**2).sum(-1))
+    reach = np.maximum(radius[:, None], radius[None, :]) if symmetric else radius[:, None]
+    return [set(np.nonzero(r[i] < reach[i])[0]) for i in range(len(pos))]
+
+
+def _star_like(n, rng):
+    # density ~ r^-2.5 inside a unit sphere: h varies by ~100x from centre to surface
+    r = rng.random(n) ** 4
+    v = rng.normal(size=(n, 3))
+    return r[:, None] * v / np.linalg.norm(v, axis=1)[:, None]
+
+
+@pytest.mark.parametrize("symmetric", [False, True])
+@pytest.mark.parametrize("periodic", [False, True])
+def test_matches_brute_force(symmetric, periodic):
+    rng = np.random.default_rng(4)
+    n = 1500
+    if periodic:
+        box = np.array([1.0, 0.5, 0.5])
+        pos = rng.random((n, 3)) * box
+    else:
+        box = np.zeros(3)
+        pos = _star_like(n, rng)
+    radius = 0.02 + 0.2 * rng.random(n) * (0.3 if periodic else 1.0)
+    tree = build_tree(pos)
+    off, flat = neighbour_lists(tree, pos, radius, box, symmetric)
+    ref = _brute(pos, radius, box, symmetric)
+    for i in range(n):
+        got = flat[off[i]:off[i + 1]]
+        assert len(got) == len(set(got))
+        assert set(got) == ref[i]
+
+
+def test_tree_leaves_partition_particles():
+    rng = np.random.default_rng(0)
+    pos = _star_like(5000, rng)
+    t = build_tree(pos)
+    leaves = np.nonzero(t.left < 0)[0]
+    assert np.array_equal(np.sort(t.perm), np.arange(5000))
+    assert (t.end[leaves] - t.start[leaves]).sum() == 5000
+    for node in leaves[:200]:
+        p = pos[t.perm[t.start[node]:t.end[node]]]
+        assert np.all(p >= t.lo[node] - 1e-15) and np.all(p <= t.hi[node] + 1e-15)

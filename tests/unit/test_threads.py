@@ -1,0 +1,33 @@
+"""Results do not depend on the numba thread count (1 vs 2 threads, 1e-12 relative)."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+SCRIPT = r"""
+import json, sys, numpy as np, hybrid
+scene = hybrid.Scene.from_toml(sys.argv[1], ["initial.resolution=24", "run.t_end=0.02",
+                                             "output.diagnostics_dt=0.01"])
+sim = hybrid.Simulation(scene).run()
+order = np.argsort(sim.gas.ids)
+print(json.dumps({"pos": sim.gas.pos[order].ravel().tolist(),
+                  "u": sim.gas.u[order].tolist(), "steps": sim.state.steps}))
+"""
+
+
+def _run(threads, scene):
+    env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
+    res = subprocess.run([sys.executable, "-c", SCRIPT, str(scene)], env=env,
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def test_sod_one_vs_two_threads(scenes_dir):
+    a, b = _run(1, scenes_dir / "sod.toml"), _run(2, scenes_dir / "sod.toml")
+    assert a["steps"] == b["steps"]
+    for key in ("pos", "u"):
+        x, y = np.array(a[key]), np.array(b[key])
+        assert np.max(np.abs(x - y)) <= 1e-12 * np.max(np.abs(x)), key
