@@ -209,6 +209,9 @@ class Simulation:
         st.next_diagnostics, st.next_snapshot, st.next_checkpoint = 0.0, 0.0, o.checkpoint_dt
         if self.out is not None:
             (self.out / "snapshots").mkdir(parents=True, exist_ok=True)
+            # --overwrite: an earlier, longer run must not leave snapshots behind
+            for old in (self.out / "snapshots").glob("snap_*.h5"):
+                old.unlink()
             self.scene.write(self.out / "scene.toml")
             self._diag_writer = DiagnosticsWriter(self.out / "diagnostics.csv")
         self._scheduled_outputs()

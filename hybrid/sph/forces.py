@@ -36,6 +36,18 @@ __all__ = ["velocity_derivatives", "hydro_forces", "VISCOSITY_IDS"]
 VISCOSITY_IDS = {"standard": 0, "signal": 1}
 
 
+@nb.njit(cache=True, inline="always")
+def _pair(i, j, pos, vel, box):
+    """Minimum-image r_ij = r_i - r_j and v_ij = v_i - v_j, with r_ij^2."""
+    dx = periodic_delta(pos[i, 0] - pos[j, 0], box[0])
+    dy = periodic_delta(pos[i, 1] - pos[j, 1], box[1])
+    dz = periodic_delta(pos[i, 2] - pos[j, 2], box[2])
+    vx = vel[i, 0] - vel[j, 0]
+    vy = vel[i, 1] - vel[j, 1]
+    vz = vel[i, 2] - vel[j, 2]
+    return dx, dy, dz, dx * dx + dy * dy + dz * dz, vx, vy, vz
+
+
 @nb.njit(cache=True, parallel=True)
 def velocity_derivatives(pos, vel, mass, h, rho, off, flat, box, kid, divv, curlv):
     """SPH div v and |curl v| at each particle (Monaghan 1992 eq. 4.3 form), (N,)."""
@@ -48,16 +60,11 @@ def velocity_derivatives(pos, vel, mass, h, rho, off, flat, box, kid, divv, curl
             j = flat[k]
             if j == i:
                 continue
-            dx = periodic_delta(pos[i, 0] - pos[j, 0], box[0])
-            dy = periodic_delta(pos[i, 1] - pos[j, 1], box[1])
-            dz = periodic_delta(pos[i, 2] - pos[j, 2], box[2])
-            r = math.sqrt(dx * dx + dy * dy + dz * dz)
+            dx, dy, dz, r2, vx, vy, vz = _pair(i, j, pos, vel, box)
+            r = math.sqrt(r2)
             if r >= 2.0 * hi or r == 0.0:
                 continue
             f = mass[j] * kernel_dwdr(r, hi, kid) / r
-            vx = vel[i, 0] - vel[j, 0]
-            vy = vel[i, 1] - vel[j, 1]
-            vz = vel[i, 2] - vel[j, 2]
             d -= f * (vx * dx + vy * dy + vz * dz)
             cx += f * (vy * dz - vz * dy)
             cy += f * (vz * dx - vx * dz)
@@ -90,10 +97,7 @@ def hydro_forces(pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv, off, 
             j = flat[k]
             if j == i:
                 continue
-            dx = periodic_delta(pos[i, 0] - pos[j, 0], box[0])
-            dy = periodic_delta(pos[i, 1] - pos[j, 1], box[1])
-            dz = periodic_delta(pos[i, 2] - pos[j, 2], box[2])
-            r2 = dx * dx + dy * dy + dz * dz
+            dx, dy, dz, r2, vx, vy, vz = _pair(i, j, pos, vel, box)
             if r2 == 0.0:
                 continue
             r = math.sqrt(r2)
@@ -101,9 +105,6 @@ def hydro_forces(pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv, off, 
             gi = kernel_dwdr(r, hi, kid) / r  # grad_i W(h_i) = gi * r_ij
             gj = kernel_dwdr(r, hj, kid) / r
             prj = pressure[j] / (omega[j] * rho[j] * rho[j])
-            vx = vel[i, 0] - vel[j, 0]
-            vy = vel[i, 1] - vel[j, 1]
-            vz = vel[i, 2] - vel[j, 2]
             vdotr = vx * dx + vy * dy + vz * dz
             pi_ij = 0.0
             if vdotr < 0.0:

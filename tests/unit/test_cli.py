@@ -103,3 +103,12 @@ def test_info_lists_stages(scenes_dir, tmp_path):
     res = _run(["info", str(scenes_dir / "orbit.toml")], tmp_path)
     assert res.returncode == 0
     assert "nbody.ias15" in res.stdout and "Rein & Spiegel 2015" in res.stdout
+
+
+def test_overwrite_replaces_the_whole_run(tmp_path, scenes_dir):
+    out = tmp_path / "run"
+    base = ["run", str(scenes_dir / "orbit.toml"), "--out", str(out), "--quiet"]
+    assert _run(base + ["--set", "run.t_end=30"], tmp_path).returncode == 0
+    assert len(list((out / "snapshots").glob("snap_*.h5"))) == 4  # t = 0, 10, 20, 30
+    assert _run(base + ["--set", "run.t_end=5", "--overwrite"], tmp_path).returncode == 0
+    assert len(list((out / "snapshots").glob("snap_*.h5"))) == 2  # t = 0 and the end
