@@ -61,9 +61,8 @@ class Simulation:
         self.units = get_units(scene.units.constants)
         self.stages = scene.stages()
         slots = {s.slot for s in self.stages}
-        if "self_gravity" in slots or "coupling" in slots:
-            raise SceneError("gravity.self_gravity" if "self_gravity" in slots else "bh",
-                             "gas gravity (self-gravity, gas <-> point masses) is not "
+        if "coupling" in slots:
+            raise SceneError("bh", "gas <-> point-mass gravity (the coupled Bridge) is not "
                              "available in this version yet")
         self.out = Path(out) if out is not None else None
         if self.out is not None:
@@ -76,6 +75,11 @@ class Simulation:
             from hybrid.sph.hydro import Hydro
 
             self.hydro = Hydro(scene.sph, scene.eos, self.units, box)
+        self.gravity = None
+        if "self_gravity" in slots:
+            from hybrid.gravity.stage import SelfGravity
+
+            self.gravity = SelfGravity(scene.gravity, self.hydro.kid)
         self.points: Optional[PointMasses] = None
         if pts is not None:
             self.points = PointMasses(pts["masses"], pts["positions"], pts["velocities"],
@@ -169,6 +173,8 @@ class Simulation:
         """All accelerations and heating rates at the current positions."""
         gas = self.state.gas
         self.hydro.compute(gas)
+        if self.gravity is not None:
+            self.gravity.compute(gas, self.hydro.tree)
 
     def _kdk(self, dt: float) -> None:
         """One kick-drift-kick leapfrog step (second order; Springel 2005 sec. 4)."""
@@ -276,6 +282,8 @@ class Simulation:
             ek, ei = self.hydro.energies(gas)
             e_kin += ek
             row["e_int"] = ei
+            if self.gravity is not None:
+                e_pot += self.gravity.energy(gas)
             p += (gas.mass[:, None] * gas.vel).sum(axis=0)
             lz += float(np.sum(gas.mass * (gas.pos[:, 0] * gas.vel[:, 1]
                                            - gas.pos[:, 1] * gas.vel[:, 0])))

@@ -96,4 +96,34 @@ def _wave(scene: Scene):
     return gas, None, np.array([1.0, width, width])
 
 
-_BUILDERS = {"encounter": _encounter, "sod": _sod, "wave": _wave}
+def _sedov(scene: Scene):
+    """Sedov-Taylor blast: E = 1 deposited at the centre of a periodic unit box
+    [-0.5, 0.5)^3 of rho = 1 (cubic lattice, initial.resolution particles per unit length).
+
+    The energy is spread over the central particles with the SPH kernel of the particles'
+    own smoothing length, u_i = E W(r_i, h0) / sum_j m_j W(r_j, h0), so that sum m_i u_i = E
+    exactly; the background has P = 1e-5 (a cold medium: the strong-shock similarity solution
+    applies, and the initial Courant step is set by the hot spot, not the background).
+    """
+    from hybrid.sph.density import h_from_density
+    from hybrid.sph.kernels import KERNEL_IDS, kernel_w_np
+
+    res = scene.initial.resolution
+    gamma = (scene.eos or EOSParams()).gamma
+    sph = scene.sph
+    dx = 1.0 / res
+    pos = _lattice(res, res, res, dx, (-0.5, -0.5, -0.5))
+    n = len(pos)
+    m = dx**3
+    h0 = h_from_density(m, 1.0, sph.n_neighbours)
+    w = kernel_w_np(np.linalg.norm(pos, axis=1), h0, KERNEL_IDS[sph.kernel])
+    p_background = 1e-5
+    u = p_background / (gamma - 1) + SEDOV_ENERGY * w / np.sum(m * w)
+    gas = GasState(pos=pos, vel=np.zeros_like(pos), mass=np.full(n, m), u=u,
+                   h=np.full(n, h0), rho=np.ones(n))
+    return gas, None, np.ones(3)
+
+
+SEDOV_ENERGY = 1.0
+
+_BUILDERS = {"encounter": _encounter, "sod": _sod, "wave": _wave, "sedov": _sedov}

@@ -138,6 +138,10 @@ class EOSParams:
 class GravityParams:
     self_gravity: bool = _p(True, "gas self-gravity (Barnes-Hut tree)")
     theta: float = _p(0.5, "tree opening angle", lo=0.0, hi=1.5)
+    quadrupole: bool = _p(True, "add node quadrupoles to the monopoles (RMS force error "
+                          "~3e-4 instead of ~2e-3 at theta 0.5)")
+    method: str = _p("tree", "'tree' (Barnes-Hut) or 'direct' (O(N^2) summation, the "
+                     "reference)", choices=("tree", "direct"))
 
 
 @dataclass
@@ -358,9 +362,17 @@ class Scene:
                              f"{sph.viscosity} alpha={sph.av_alpha:g} beta={sph.av_beta:g}"
                              + (" + Balsara switch (Balsara 1995)" if sph.balsara else "")))
             if self.gravity is not None and self.gravity.self_gravity:
-                out.append(Stage("gravity.tree", "self_gravity",
-                                 f"Barnes-Hut tree, theta={self.gravity.theta:g}, kernel-"
-                                 "softened (Barnes & Hut 1986; Price & Monaghan 2007)"))
+                g = self.gravity
+                if g.method == "tree":
+                    out.append(Stage("gravity.tree", "self_gravity",
+                                     f"Barnes-Hut tree, theta={g.theta:g}, "
+                                     + ("quadrupole" if g.quadrupole else "monopole")
+                                     + ", kernel-softened (Barnes & Hut 1986; "
+                                     "Price & Monaghan 2007)"))
+                else:
+                    out.append(Stage("gravity.direct", "self_gravity",
+                                     "direct summation, kernel-softened "
+                                     "(Price & Monaghan 2007)"))
             if self.point_mass_kinds:
                 out.append(Stage("gravity.point_mass", "coupling",
                                  "softened gas <-> point-mass forces, Bridge kicks "
@@ -403,6 +415,11 @@ class Scene:
         if self.sph is not None and self.sph.hfloor >= self.sph.hceiling:
             raise SceneError("sph.hfloor", f"got {self.sph.hfloor!r}: must be < sph.hceiling "
                              f"= {self.sph.hceiling:g} Rsun")
+        if (self.gravity is not None and self.gravity.self_gravity
+                and kind in ("sod", "sedov", "wave")):
+            raise SceneError("gravity.self_gravity", f"initial.kind = {kind!r} is a periodic "
+                             "box; self-gravity is open-boundary only (set it false or "
+                             "remove [gravity])")
         if self.accretion is not None and self.accretion.model != "none" and self.bh is None:
             raise SceneError("accretion.model", "needs a [bh] section")
         return self

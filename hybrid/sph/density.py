@@ -18,83 +18,173 @@ import math
 import numba as nb
 import numpy as np
 
-from hybrid.sph.kernels import kernel_w_dwdr_dwdh
-from hybrid.sph.neighbours import neighbour_lists, periodic_delta
+from hybrid.sph.kernels import dw_unit, kernel_dwdr, kernel_w_dwdr_dwdh, w_unit
+from hybrid.sph.neighbours import (CHUNK_LEAVES, gather, leaf_nodes, periodic_delta,
+                                   point_node_dist2)
 from hybrid.sph.tree import build_tree
 
 __all__ = ["compute_density", "h_from_density"]
 
 _TOL = 1e-10
+# First-round search radius / current kernel radius: h moves by a few per cent per step.
+_MARGIN = 1.1
 
 
 @nb.njit(cache=True, inline="always")
-def _sums(i, h, pos, mass, off, flat, box, kid):
-    rho, drho = 0.0, 0.0
-    x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
-    for k in range(off[i], off[i + 1]):
-        j = flat[k]
-        dx = periodic_delta(pos[j, 0] - x, box[0])
-        dy = periodic_delta(pos[j, 1] - y, box[1])
-        dz = periodic_delta(pos[j, 2] - z, box[2])
-        r = math.sqrt(dx * dx + dy * dy + dz * dz)
-        if r < 2.0 * h:
-            w, _, dwdh = kernel_w_dwdr_dwdh(r, h, kid)
-            rho += mass[j] * w
-            drho += mass[j] * dwdh
-    return rho, drho
+def _solve_h(h0, mi, rb, mb, m, c, hmax, kid):
+    """Newton-Raphson for rho(h) = m_i c / h^3 with a bisection bracket.
+
+    Returns (h, converged, rho, drho/dh); rho and drho/dh are the sums at the returned h when
+    Newton converged (the last step was below tolerance, so h is the point they were summed
+    at), and -1 after a bisection exit (the caller then sums again)."""
+    hi = min(h0, hmax)
+    lo_b, hi_b = 0.0, hmax
+    for _ in range(60):
+        # rho = H^-3 sum m w(s), d rho/dh = -(3 rho + H^-3 sum m s w'(s)) / h, s = r / H,
+        # H = 2h (the kernels' dW/dh identity); one multiply per entry, no divisions
+        inv_big_h = 0.5 / hi
+        sw, ssdw = 0.0, 0.0
+        for q in range(m):
+            sq = rb[q] * inv_big_h
+            if sq < 1.0:
+                sw += mb[q] * w_unit(sq, kid)
+                ssdw += mb[q] * sq * dw_unit(sq, kid)
+        inv_h3 = inv_big_h * inv_big_h * inv_big_h
+        r_s = sw * inv_h3
+        d_s = -(3.0 * r_s + ssdw * inv_h3) / hi
+        rho_h = mi * c / (hi * hi * hi)
+        f = r_s - rho_h
+        if f > 0.0:
+            hi_b = hi
+        else:
+            lo_b = hi
+        df = d_s + 3.0 * rho_h / hi
+        if df > 0.0:
+            step = f / df
+            if abs(step) < _TOL * hi:
+                return hi, True, r_s, d_s
+            hn = hi - step
+        else:
+            hn = -1.0
+        if not (lo_b < hn < hi_b):
+            hn = 0.5 * (lo_b + hi_b)  # Newton left the bracket: bisect
+            if hi_b - lo_b < _TOL * hi:
+                return hn, True, -1.0, 0.0
+        hi = hn
+    return hi, False, -1.0, 0.0
+
+
+@nb.njit(cache=True)
+def _grow(rb, mb, jb):
+    """Twice-larger copies of the per-chunk neighbour buffers."""
+    n = rb.shape[0]
+    rb2, mb2, jb2 = np.empty(2 * n), np.empty(2 * n), np.empty(2 * n, np.int64)
+    rb2[:n] = rb
+    mb2[:n] = mb
+    jb2[:n] = jb
+    return rb2, mb2, jb2
 
 
 @nb.njit(cache=True, parallel=True)
-def _iterate(pos, mass, h, off, flat, box, kid, n_ngb, hfloor, hceiling, search, rho, omega,
-             ok):
-    """Solve for h_i with the neighbours listed (all within search[i]); ok[i] False when the
-    solution needs neighbours beyond the list."""
-    n = pos.shape[0]
+def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, left, right,
+                  lo, hi, box, kid, n_ngb, hfloor, hceiling, rho, omega, divv, curlv):
+    """One round over the leaves holding pending particles: solve h_i with the neighbours
+    within search[i]; pending[i] stays True when the solution needs a longer reach."""
+    nl = leaves.shape[0]
+    n_chunks = (nl + CHUNK_LEAVES - 1) // CHUNK_LEAVES
     c = n_ngb * 3.0 / (4.0 * math.pi * 8.0)
-    for i in nb.prange(n):
-        hmax = 0.5 * search[i]
-        hi = min(h[i], hmax)
-        lo_b, hi_b = 0.0, hmax
-        conv = False
-        r_s, d_s = 0.0, 0.0
-        for _ in range(60):
-            r_s, d_s = _sums(i, hi, pos, mass, off, flat, box, kid)
-            rho_h = mass[i] * c / (hi * hi * hi)
-            f = r_s - rho_h
-            if f > 0.0:
-                hi_b = hi
-            else:
-                lo_b = hi
-            df = d_s + 3.0 * rho_h / hi
-            if df > 0.0:
-                step = f / df
-                if abs(step) < _TOL * hi:
-                    conv = True
-                    break
-                hn = hi - step
-            else:
-                hn = -1.0
-            if not (lo_b < hn < hi_b):
-                hn = 0.5 * (lo_b + hi_b)  # Newton left the bracket: bisect
-                if hi_b - lo_b < _TOL * hi:
-                    conv = True
-                    hi = hn
-                    break
-            hi = hn
-        clamped = False
-        if hi < hfloor:
-            hi, clamped = hfloor, True
-        elif hi > hceiling:
-            hi, clamped = hceiling, True
-        if hi > hmax * (1.0 - 1e-6) and not (clamped and hi <= hmax):
-            ok[i] = False  # needs a longer neighbour list
-            h[i] = hi
-            continue
-        r_s, d_s = _sums(i, hi, pos, mass, off, flat, box, kid)
-        h[i] = hi
-        rho[i] = r_s
-        omega[i] = 1.0 if clamped else 1.0 + hi / (3.0 * r_s) * d_s
-        ok[i] = conv or clamped
+    dummy = np.zeros(1)
+    for ch in nb.prange(n_chunks):
+        cand = np.empty(256, np.int64)
+        stack = np.empty(128, np.int64)
+        rb = np.empty(512)
+        mb = np.empty(512)
+        jb = np.empty(512, np.int64)
+        for li in range(ch * CHUNK_LEAVES, min(nl, (ch + 1) * CHUNK_LEAVES)):
+            leaf = leaves[li]
+            reach = 0.0
+            for k in range(start[leaf], end[leaf]):
+                if pending[perm[k]]:
+                    reach = max(reach, search[perm[k]])
+            if reach == 0.0:
+                continue
+            cand, nc = gather(leaf, reach, False, dummy, left, right, lo, hi, box, cand, stack)
+            for k in range(start[leaf], end[leaf]):
+                i = perm[k]
+                if not pending[i]:
+                    continue
+                x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
+                s2 = search[i] * search[i]
+                m = 0
+                for q in range(nc):
+                    node = cand[q]
+                    if point_node_dist2(x, y, z, lo, hi, node, box) >= s2:
+                        continue
+                    if m + end[node] - start[node] > rb.shape[0]:
+                        rb, mb, jb = _grow(rb, mb, jb)
+                    for kk in range(start[node], end[node]):
+                        j = perm[kk]
+                        dx = periodic_delta(pos[j, 0] - x, box[0])
+                        dy = periodic_delta(pos[j, 1] - y, box[1])
+                        dz = periodic_delta(pos[j, 2] - z, box[2])
+                        r2 = dx * dx + dy * dy + dz * dz
+                        if r2 < s2:
+                            rb[m] = math.sqrt(r2)
+                            mb[m] = mass[j]
+                            jb[m] = j
+                            m += 1
+                hmax = 0.5 * search[i]
+                hs, conv, r_s, d_s = _solve_h(h[i], mass[i], rb, mb, m, c, hmax, kid)
+                clamped = False
+                if hs < hfloor:
+                    hs, clamped = hfloor, True
+                elif hs > hceiling:
+                    hs, clamped = hceiling, True
+                h[i] = hs
+                if hs > hmax * (1.0 - 1e-6) and not (clamped and hs <= hmax):
+                    continue  # needs a longer reach: stays pending
+                if not (conv or clamped):
+                    continue
+                pending[i] = False
+                # rho and Omega (Springel & Hernquist 2002 eq. 8) at the final h (the Newton
+                # sums when it converged there), div v and curl v (Monaghan 1992 eq. 4.3 form)
+                # from the same gather neighbours, r < 2 h_i
+                resum = clamped or r_s < 0.0
+                if resum:
+                    r_s, d_s = 0.0, 0.0
+                dv = 0.0
+                cx = cy = cz = 0.0
+                two_h = 2.0 * hs
+                for q in range(m):
+                    r = rb[q]
+                    if r >= two_h or r == 0.0:
+                        if resum and r == 0.0:
+                            w, _, dwdh = kernel_w_dwdr_dwdh(0.0, hs, kid)
+                            r_s += mb[q] * w
+                            d_s += mb[q] * dwdh
+                        continue
+                    if resum:
+                        w, dwdr, dwdh = kernel_w_dwdr_dwdh(r, hs, kid)
+                        r_s += mb[q] * w
+                        d_s += mb[q] * dwdh
+                    else:
+                        dwdr = kernel_dwdr(r, hs, kid)
+                    j = jb[q]
+                    dx = periodic_delta(x - pos[j, 0], box[0])
+                    dy = periodic_delta(y - pos[j, 1], box[1])
+                    dz = periodic_delta(z - pos[j, 2], box[2])
+                    vx = vel[i, 0] - vel[j, 0]
+                    vy = vel[i, 1] - vel[j, 1]
+                    vz = vel[i, 2] - vel[j, 2]
+                    f = mb[q] * dwdr / r
+                    dv -= f * (vx * dx + vy * dy + vz * dz)
+                    cx += f * (vy * dz - vz * dy)
+                    cy += f * (vz * dx - vx * dz)
+                    cz += f * (vx * dy - vy * dx)
+                rho[i] = r_s
+                omega[i] = 1.0 if clamped else 1.0 + hs / (3.0 * r_s) * d_s
+                divv[i] = dv / r_s
+                curlv[i] = math.sqrt(cx * cx + cy * cy + cz * cz) / r_s
 
 
 def h_from_density(mass, rho, n_ngb):
@@ -103,22 +193,30 @@ def h_from_density(mass, rho, n_ngb):
 
 
 def compute_density(pos, mass, h, *, kid, n_ngb, hfloor=0.0, hceiling=math.inf, box=None,
-                    tree=None, max_rounds=12):
-    """Update h in place and return (rho, omega, tree). pos (N, 3); mass, h (N,)."""
+                    tree=None, vel=None, max_rounds=12):
+    """Update h in place and return (rho, omega, divv, curlv, tree).
+
+    pos (N, 3); mass, h (N,); vel (N, 3) or None (then div v = curl v = 0). The first round
+    searches 1.1 x the current kernel radius (h changes by a few per cent per step); particles
+    whose h grows beyond their reach are redone alone with a 1.6x longer one.
+    """
     box = np.zeros(3) if box is None else np.asarray(box, np.float64)
     tree = build_tree(pos) if tree is None else tree
+    vel = np.zeros_like(pos) if vel is None else vel
     n = pos.shape[0]
     rho, omega = np.zeros(n), np.ones(n)
-    ok = np.zeros(n, np.bool_)
+    divv, curlv = np.zeros(n), np.zeros(n)
+    pending = np.ones(n, np.bool_)
     h_cap = hceiling if math.isfinite(hceiling) else np.inf
-    search = np.minimum(2.0 * h * 1.25, 2.0 * h_cap * (1 + 1e-9))
+    search = np.minimum(2.0 * h * _MARGIN, 2.0 * h_cap * (1 + 1e-9))
+    leaves = leaf_nodes(tree)
     for _ in range(max_rounds):
-        off, flat = neighbour_lists(tree, pos, search, box, False)
-        _iterate(pos, mass, h, off, flat, box, kid, float(n_ngb), float(hfloor),
-                 float(h_cap), search, rho, omega, ok)
-        if ok.all():
-            return rho, omega, tree
-        # grow the list only where needed; converged particles keep their radius
-        search = np.where(ok, search, search * 1.6)
+        _density_pass(pos, vel, mass, h, search, pending, leaves, tree.perm, tree.start,
+                      tree.end, tree.left, tree.right, tree.lo, tree.hi, box, kid,
+                      float(n_ngb), float(hfloor), float(h_cap), rho, omega, divv, curlv)
+        if not pending.any():
+            return rho, omega, divv, curlv, tree
+        # grow the reach only where needed; finished particles are not revisited
+        search = np.where(pending, search * 1.6, search)
     raise RuntimeError("density: smoothing lengths did not converge "
-                       f"({int((~ok).sum())} particles)")
+                       f"({int(pending.sum())} particles)")

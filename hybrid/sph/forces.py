@@ -28,86 +28,86 @@ import math
 import numba as nb
 import numpy as np
 
-from hybrid.sph.kernels import kernel_dwdr
-from hybrid.sph.neighbours import periodic_delta
+from hybrid.sph.kernels import dw_unit
+from hybrid.sph.neighbours import (CHUNK_LEAVES, gather, leaf_nodes, periodic_delta,
+                                   point_node_dist2)
+from hybrid.sph.tree import node_hmax
 
-__all__ = ["velocity_derivatives", "hydro_forces", "VISCOSITY_IDS"]
+__all__ = ["hydro_forces", "VISCOSITY_IDS"]
 
 VISCOSITY_IDS = {"standard": 0, "signal": 1}
 
 
+@nb.njit(cache=True, parallel=True)
+def _forces(pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv, leaves, rmax_node,
+            perm, start, end, left, right, lo, hi, box, kid, alpha, beta, balsara, visc, acc,
+            du, vsig):
+    nl = leaves.shape[0]
+    n_chunks = (nl + CHUNK_LEAVES - 1) // CHUNK_LEAVES
+    for ch in nb.prange(n_chunks):
+        cand = np.empty(256, np.int64)
+        stack = np.empty(128, np.int64)
+        for li in range(ch * CHUNK_LEAVES, min(nl, (ch + 1) * CHUNK_LEAVES)):
+            leaf = leaves[li]
+            reach = 0.0
+            for k in range(start[leaf], end[leaf]):
+                reach = max(reach, 2.0 * h[perm[k]])
+            cand, nc = gather(leaf, reach, True, rmax_node, left, right, lo, hi, box, cand,
+                              stack)
+            for k in range(start[leaf], end[leaf]):
+                _particle_forces(perm[k], cand, nc, rmax_node, perm, start, end, lo, hi, pos,
+                                 vel, mass, h, rho, omega, pressure, cs, divv, curlv, box, kid,
+                                 alpha, beta, balsara, visc, acc, du, vsig)
+
+
 @nb.njit(cache=True, inline="always")
-def _pair(i, j, pos, vel, box):
-    """Minimum-image r_ij = r_i - r_j and v_ij = v_i - v_j, with r_ij^2."""
-    dx = periodic_delta(pos[i, 0] - pos[j, 0], box[0])
-    dy = periodic_delta(pos[i, 1] - pos[j, 1], box[1])
-    dz = periodic_delta(pos[i, 2] - pos[j, 2], box[2])
-    vx = vel[i, 0] - vel[j, 0]
-    vy = vel[i, 1] - vel[j, 1]
-    vz = vel[i, 2] - vel[j, 2]
-    return dx, dy, dz, dx * dx + dy * dy + dz * dz, vx, vy, vz
-
-
-@nb.njit(cache=True, parallel=True)
-def velocity_derivatives(pos, vel, mass, h, rho, off, flat, box, kid, divv, curlv):
-    """SPH div v and |curl v| at each particle (Monaghan 1992 eq. 4.3 form), (N,)."""
-    n = pos.shape[0]
-    for i in nb.prange(n):
-        d = 0.0
-        cx = cy = cz = 0.0
-        hi = h[i]
-        for k in range(off[i], off[i + 1]):
-            j = flat[k]
-            if j == i:
-                continue
-            dx, dy, dz, r2, vx, vy, vz = _pair(i, j, pos, vel, box)
-            r = math.sqrt(r2)
-            if r >= 2.0 * hi or r == 0.0:
-                continue
-            f = mass[j] * kernel_dwdr(r, hi, kid) / r
-            d -= f * (vx * dx + vy * dy + vz * dz)
-            cx += f * (vy * dz - vz * dy)
-            cy += f * (vz * dx - vx * dz)
-            cz += f * (vx * dy - vy * dx)
-        divv[i] = d / rho[i]
-        curlv[i] = math.sqrt(cx * cx + cy * cy + cz * cz) / rho[i]
-
-
-@nb.njit(cache=True, parallel=True)
-def hydro_forces(pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv, off, flat, box,
-                 kid, alpha, beta, balsara, visc, acc, du, vsig):
-    """Hydrodynamic accelerations (written into acc (N, 3)), du/dt (du (N,)) and the largest
-    pair signal speed of each particle (vsig (N,), for the Courant limit).
-
-    off, flat: symmetric neighbour lists (r_ij < 2 max(h_i, h_j)).
-    """
-    n = pos.shape[0]
-    for i in nb.prange(n):
-        hi = h[i]
-        pri = pressure[i] / (omega[i] * rho[i] * rho[i])
-        fi = 1.0
-        if balsara:
-            dv = abs(divv[i])
-            fi = dv / (dv + curlv[i] + 1e-4 * cs[i] / hi + 1e-300)
-        ax = ay = az = 0.0
-        dui = 0.0
-        dvisc = 0.0
-        vmax = cs[i]
-        for k in range(off[i], off[i + 1]):
-            j = flat[k]
-            if j == i:
-                continue
-            dx, dy, dz, r2, vx, vy, vz = _pair(i, j, pos, vel, box)
-            if r2 == 0.0:
-                continue
-            r = math.sqrt(r2)
+def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel, mass, h, rho,
+                     omega, pressure, cs, divv, curlv, box, kid, alpha, beta, balsara, visc,
+                     acc, du, vsig):
+    """Sum the pair terms of particle i over the particles of the candidate nodes with
+    r_ij < 2 max(h_i, h_j)."""
+    h_i = h[i]
+    inv_hi = 0.5 / h_i
+    inv_hi4 = (inv_hi * inv_hi) * (inv_hi * inv_hi)
+    xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
+    pri = pressure[i] / (omega[i] * rho[i] * rho[i])
+    fi = 1.0
+    if balsara:
+        dv = abs(divv[i])
+        fi = dv / (dv + curlv[i] + 1e-4 * cs[i] / h_i + 1e-300)
+    ax = ay = az = 0.0
+    dui = 0.0
+    dvisc = 0.0
+    vmax = cs[i]
+    for q in range(nc):
+        node = cand[q]
+        rn = max(2.0 * h_i, rmax_node[node])
+        if point_node_dist2(xi, yi, zi, lo, hi, node, box) >= rn * rn:
+            continue
+        for kk in range(start[node], end[node]):
+            j = perm[kk]
+            dx = periodic_delta(xi - pos[j, 0], box[0])
+            dy = periodic_delta(yi - pos[j, 1], box[1])
+            dz = periodic_delta(zi - pos[j, 2], box[2])
+            r2 = dx * dx + dy * dy + dz * dz
             hj = h[j]
-            gi = kernel_dwdr(r, hi, kid) / r  # grad_i W(h_i) = gi * r_ij
-            gj = kernel_dwdr(r, hj, kid) / r
+            reach = 2.0 * max(h_i, hj)
+            if r2 >= reach * reach or r2 == 0.0:
+                continue  # (r2 == 0 is i itself) rejected before any velocity load
+            vx = vel[i, 0] - vel[j, 0]
+            vy = vel[i, 1] - vel[j, 1]
+            vz = vel[i, 2] - vel[j, 2]
+            r = math.sqrt(r2)
+            inv_r = 1.0 / r
+            # grad_i W(h) = dW/dr / r * r_ij with dW/dr = w'(r / H) / H^4, H = 2h
+            gi = dw_unit(r * inv_hi, kid) * inv_hi4 * inv_r
+            inv_hj = 0.5 / hj
+            gj = dw_unit(r * inv_hj, kid) * (inv_hj * inv_hj) * (inv_hj * inv_hj) * inv_r
             prj = pressure[j] / (omega[j] * rho[j] * rho[j])
             vdotr = vx * dx + vy * dy + vz * dz
             pi_ij = 0.0
             if vdotr < 0.0:
+                w = vdotr * inv_r
                 cbar = 0.5 * (cs[i] + cs[j])
                 rhobar = 0.5 * (rho[i] + rho[j])
                 fbar = 1.0
@@ -116,14 +116,13 @@ def hydro_forces(pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv, off, 
                     fj = dvj / (dvj + curlv[j] + 1e-4 * cs[j] / hj + 1e-300)
                     fbar = 0.5 * (fi + fj)
                 if visc == 0:
-                    hbar = 0.5 * (hi + hj)
+                    hbar = 0.5 * (h_i + hj)
                     mu = hbar * vdotr / (r2 + 0.01 * hbar * hbar)
                     pi_ij = fbar * (-alpha * cbar * mu + beta * mu * mu) / rhobar
                 else:
-                    w = vdotr / r
                     vs = cs[i] + cs[j] - beta * w
                     pi_ij = -fbar * 0.5 * alpha * vs * w / rhobar
-                vs_pair = cs[i] + cs[j] - 3.0 * vdotr / r
+                vs_pair = cs[i] + cs[j] - 3.0 * w
             else:
                 vs_pair = cs[i] + cs[j]
             if vs_pair > vmax:
@@ -135,8 +134,20 @@ def hydro_forces(pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv, off, 
             az -= coef * dz
             dui += mass[j] * gi * vdotr
             dvisc += mass[j] * pi_ij * gbar * vdotr
-        acc[i, 0] = ax
-        acc[i, 1] = ay
-        acc[i, 2] = az
-        du[i] = pri * dui + 0.5 * dvisc
-        vsig[i] = vmax
+    acc[i, 0] = ax
+    acc[i, 1] = ay
+    acc[i, 2] = az
+    du[i] = pri * dui + 0.5 * dvisc
+    vsig[i] = vmax
+
+
+def hydro_forces(tree, pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv, box, kid,
+                 alpha, beta, balsara, visc, acc, du, vsig):
+    """Hydrodynamic accelerations (written into acc (N, 3)), du/dt (du (N,)) and the largest
+    pair signal speed of each particle (vsig (N,), for the Courant limit), summed over all j
+    with r_ij < 2 max(h_i, h_j) found on ``tree`` (built on these positions)."""
+    rmax = node_hmax(tree.perm, tree.start, tree.end, tree.left, tree.right, 2.0 * h)
+    _forces(pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv, leaf_nodes(tree), rmax,
+            tree.perm, tree.start, tree.end, tree.left, tree.right, tree.lo, tree.hi,
+            np.asarray(box, np.float64), kid, float(alpha), float(beta), bool(balsara),
+            int(visc), acc, du, vsig)

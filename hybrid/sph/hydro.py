@@ -11,9 +11,8 @@ import numpy as np
 
 from hybrid.sph.density import compute_density
 from hybrid.sph.eos import ideal_eos, ideal_radiation_eos
-from hybrid.sph.forces import VISCOSITY_IDS, hydro_forces, velocity_derivatives
+from hybrid.sph.forces import VISCOSITY_IDS, hydro_forces
 from hybrid.sph.kernels import KERNEL_IDS
-from hybrid.sph.neighbours import neighbour_lists
 from hybrid.scene import EOSParams, SPHParams
 
 __all__ = ["Hydro"]
@@ -44,12 +43,18 @@ class Hydro:
     def sort_particles(self, gas) -> None:
         """Put particles in tree (spatial) order so neighbour walks read memory in sequence.
 
-        Measured on the res-128 Sod tube (20736 particles): lists + density 0.15 s -> see
-        docs/performance.md. Call between steps only (it permutes every gas array).
+        Uses the tree of the last force computation (positions have moved by one step since:
+        the order only needs to be approximately spatial), so it costs a gather of every
+        gas array and no tree build. Call between steps only (it permutes every gas array).
         """
-        from hybrid.sph.tree import build_tree
+        if self.tree is None or self.tree.perm.shape[0] != gas.n:
+            from hybrid.sph.tree import build_tree
 
-        gas.reorder(build_tree(gas.pos).perm)
+            perm = build_tree(gas.pos).perm
+        else:
+            perm = self.tree.perm
+        gas.reorder(perm)
+        self.tree = None  # its particle indices refer to the old order
 
     def compute(self, gas) -> None:
         """Density (updating h), EOS, velocity derivatives, hydro accelerations and du/dt.
@@ -57,24 +62,21 @@ class Hydro:
         Overwrites gas.acc with the hydro acceleration (gravity adds to it afterwards).
         """
         p = self.p
-        rho, omega, tree = compute_density(gas.pos, gas.mass, gas.h, kid=self.kid,
-                                           n_ngb=p.n_neighbours, hfloor=p.hfloor,
-                                           hceiling=p.hceiling, box=self.box)
+        rho, omega, divv, curlv, tree = compute_density(
+            gas.pos, gas.mass, gas.h, kid=self.kid, n_ngb=p.n_neighbours, hfloor=p.hfloor,
+            hceiling=p.hceiling, box=self.box, vel=gas.vel)
         self.tree = tree
-        gas.rho, gas.omega = rho, omega
+        gas.rho, gas.omega, gas.divv, gas.curlv = rho, omega, divv, curlv
         periodic = self.box[self.box > 0]
         if periodic.size and 2.0 * gas.h.max() >= 0.5 * periodic.min():
             raise ValueError(f"kernel radius 2h = {2 * gas.h.max():.4g} reaches half the "
                              f"periodic box ({periodic.min():.4g}): widen the box or lower "
                              "sph.n_neighbours")
         self.equation_of_state(gas)
-        off, flat = neighbour_lists(tree, gas.pos, 2.0 * gas.h, self.box, True)
-        velocity_derivatives(gas.pos, gas.vel, gas.mass, gas.h, gas.rho, off, flat, self.box,
-                             self.kid, gas.divv, gas.curlv)
         if self.vsig is None or self.vsig.shape[0] != gas.n:
             self.vsig = np.zeros(gas.n)
-        hydro_forces(gas.pos, gas.vel, gas.mass, gas.h, gas.rho, gas.omega, gas.pressure,
-                     gas.cs, gas.divv, gas.curlv, off, flat, self.box, self.kid,
+        hydro_forces(tree, gas.pos, gas.vel, gas.mass, gas.h, gas.rho, gas.omega, gas.pressure,
+                     gas.cs, gas.divv, gas.curlv, self.box, self.kid,
                      float(p.av_alpha), float(p.av_beta), bool(p.balsara), self.visc,
                      gas.acc, gas.du, self.vsig)
 

@@ -18,9 +18,10 @@ from __future__ import annotations
 import math
 
 import numba as nb
+import numpy as np
 
 __all__ = ["KERNEL_IDS", "kernel_w", "kernel_dwdr", "kernel_w_dwdr_dwdh", "w_unit",
-           "dw_unit"]
+           "dw_unit", "kernel_w_np"]
 
 KERNEL_IDS = {"wendland_c4": 0, "cubic_spline": 1}
 
@@ -83,3 +84,12 @@ def kernel_w_dwdr_dwdh(r: float, h: float, kid: int):
     w = w_unit(s, kid) * inv_h3
     dwdr = dw_unit(s, kid) * inv_h3 / big_h
     return w, dwdr, -(3.0 * w + r * dwdr) / h
+
+
+@nb.njit(cache=True)
+def kernel_w_np(r, h, kid):
+    """W(r_k, h) over an array of radii (set-ups and analysis, not the hot loops)."""
+    out = np.empty(r.shape[0])
+    for k in range(r.shape[0]):
+        out[k] = kernel_w(r[k], h, kid)
+    return out

@@ -25,7 +25,7 @@ def test_uniform_lattice_density_and_h_rho_relation():
     pos, dx, box = _box()
     mass = np.full(len(pos), dx**3)
     h = np.full(len(pos), 1.0 * dx)
-    rho, omega, _ = compute_density(pos, mass, h, kid=KID, n_ngb=N_NGB, box=box)
+    rho, omega, *_ = compute_density(pos, mass, h, kid=KID, n_ngb=N_NGB, box=box)
     assert np.allclose(rho, 1.0, rtol=5e-3), "density of a unit-density lattice"
     # every h solves (4/3) pi (2h)^3 rho = N_ngb m
     assert np.allclose(h, h_from_density(mass, rho, N_NGB), rtol=1e-8)
@@ -39,7 +39,7 @@ def test_limited_h_clamps_to_floor_and_ceiling():
     compute_density(pos, mass, h_free, kid=KID, n_ngb=N_NGB, box=box)
     for lim in (dict(hfloor=1.2 * h_free.max()), dict(hceiling=0.8 * h_free.min())):
         h = np.full(len(pos), dx)
-        rho, omega, _ = compute_density(pos, mass, h, kid=KID, n_ngb=N_NGB, box=box, **lim)
+        rho, omega, *_ = compute_density(pos, mass, h, kid=KID, n_ngb=N_NGB, box=box, **lim)
         expected = lim.get("hfloor", lim.get("hceiling"))
         assert np.allclose(h, expected, rtol=1e-12)
         assert np.all(omega == 1.0), "a clamped h does not follow rho: Omega = 1"

@@ -1,0 +1,251 @@
+"""Barnes-Hut gravity (Barnes & Hut 1986) on the SPH k-d tree, kernel-softened.
+
+Node moments are built bottom-up on the tree of hybrid.sph.tree: mass, centre of mass,
+the traceless quadrupole Q_ab = sum m (3 x_a x_b - r^2 delta_ab) about the centre of mass
+(shifted to the parent by the parallel-axis rule), the largest h, and b_max, the largest
+distance from the centre of mass to a corner of the node's box.
+
+The walk is done once per leaf (a group of <= LEAF particles; Barnes 1990): a node is
+accepted for the whole group when b_max < theta d_min, with d_min the distance from its centre
+of mass to the group's box (the Salmon & Warren 1994 form of the opening angle, safe when the
+centre of mass sits in a corner), and when d_min exceeds both kernel radii 2 h_max (so the
+multipole is exact Newtonian gravity: no softened particle is approximated). Accepted nodes
+act on each particle through
+
+    phi = -G [M / r + r.Q.r / (2 r^5)],   a = -G M r / r^3 + G [Q.r / r^5 - 5/2 (r.Q.r) r / r^7]
+
+(r from the node's centre of mass to the particle); the particles of leaves that are not
+accepted interact directly with the pair softening of hybrid.gravity.softening. Each leaf
+writes only its own particles; the order of the sums is fixed by the walk, so results do not
+depend on the thread count.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from hybrid.gravity.softening import force_factor, potential_factor
+from hybrid.sph.neighbours import CHUNK_LEAVES, leaf_nodes, point_node_dist2
+
+__all__ = ["tree_gravity", "node_moments"]
+
+
+@nb.njit(cache=True)
+def node_moments(pos, mass, h, perm, start, end, left, right, lo, hi):
+    """(mass (M,), com (M, 3), quad (M, 6) as xx, xy, xz, yy, yz, zz, hmax (M,), bmax (M,))."""
+    m = start.shape[0]
+    mn = np.zeros(m)
+    com = np.zeros((m, 3))
+    quad = np.zeros((m, 6))
+    hmax = np.zeros(m)
+    bmax = np.zeros(m)
+    for node in range(m - 1, -1, -1):  # children are numbered after their parent
+        if left[node] < 0:
+            mt = 0.0
+            cx = cy = cz = 0.0
+            hm = 0.0
+            for k in range(start[node], end[node]):
+                p = perm[k]
+                mt += mass[p]
+                cx += mass[p] * pos[p, 0]
+                cy += mass[p] * pos[p, 1]
+                cz += mass[p] * pos[p, 2]
+                hm = max(hm, h[p])
+            cx /= mt
+            cy /= mt
+            cz /= mt
+            for k in range(start[node], end[node]):
+                p = perm[k]
+                x = pos[p, 0] - cx
+                y = pos[p, 1] - cy
+                z = pos[p, 2] - cz
+                _add_quad(quad, node, mass[p], x, y, z)
+        else:
+            a, b = left[node], right[node]
+            mt = mn[a] + mn[b]
+            cx = (mn[a] * com[a, 0] + mn[b] * com[b, 0]) / mt
+            cy = (mn[a] * com[a, 1] + mn[b] * com[b, 1]) / mt
+            cz = (mn[a] * com[a, 2] + mn[b] * com[b, 2]) / mt
+            hm = max(hmax[a], hmax[b])
+            for c in (a, b):
+                for q in range(6):
+                    quad[node, q] += quad[c, q]
+                _add_quad(quad, node, mn[c], com[c, 0] - cx, com[c, 1] - cy, com[c, 2] - cz)
+        mn[node] = mt
+        com[node, 0], com[node, 1], com[node, 2] = cx, cy, cz
+        hmax[node] = hm
+        b2 = 0.0
+        for d in range(3):
+            e = max(hi[node, d] - com[node, d], com[node, d] - lo[node, d])
+            b2 += e * e
+        bmax[node] = math.sqrt(b2)
+    return mn, com, quad, hmax, bmax
+
+
+@nb.njit(cache=True, inline="always")
+def _add_quad(quad, node, m, x, y, z):
+    r2 = x * x + y * y + z * z
+    quad[node, 0] += m * (3.0 * x * x - r2)
+    quad[node, 1] += m * 3.0 * x * y
+    quad[node, 2] += m * 3.0 * x * z
+    quad[node, 3] += m * (3.0 * y * y - r2)
+    quad[node, 4] += m * 3.0 * y * z
+    quad[node, 5] += m * (3.0 * z * z - r2)
+
+
+@nb.njit(cache=True)
+def _interaction_lists(leaf, theta, h_leaf, left, right, lo, hi, com, hmax, bmax, far, near,
+                       stack):
+    """Fill far (accepted nodes) and near (leaves to sum directly) for one group; returns
+    (n_far, n_near), which may exceed the buffers (the caller grows them and repeats)."""
+    nf = 0
+    nn = 0
+    sp = 1
+    stack[0] = 0
+    box0 = np.zeros(3)  # gravity is not periodic
+    while sp > 0:
+        sp -= 1
+        node = stack[sp]
+        d2 = point_node_dist2(com[node, 0], com[node, 1], com[node, 2], lo, hi, leaf, box0)
+        soft = 2.0 * max(hmax[node], h_leaf)
+        if node != leaf and bmax[node] * bmax[node] < theta * theta * d2 and d2 > soft * soft:
+            if nf < far.shape[0]:
+                far[nf] = node
+            nf += 1
+        elif left[node] < 0:
+            if nn < near.shape[0]:
+                near[nn] = node
+            nn += 1
+        else:
+            stack[sp] = right[node]
+            stack[sp + 1] = left[node]
+            sp += 2
+    return nf, nn
+
+
+@nb.njit(cache=True, inline="always")
+def _multipole(x, y, z, node, mn, com, quad, quadrupole):
+    """Acceleration and potential at (x, y, z) of a node's monopole (+ quadrupole)."""
+    dx = x - com[node, 0]
+    dy = y - com[node, 1]
+    dz = z - com[node, 2]
+    r2 = dx * dx + dy * dy + dz * dz
+    inv_r = 1.0 / math.sqrt(r2)
+    inv_r2 = inv_r * inv_r
+    inv_r3 = inv_r * inv_r2
+    m = mn[node]
+    ax = -m * inv_r3 * dx
+    ay = -m * inv_r3 * dy
+    az = -m * inv_r3 * dz
+    p = -m * inv_r
+    if quadrupole:
+        qx = quad[node, 0] * dx + quad[node, 1] * dy + quad[node, 2] * dz
+        qy = quad[node, 1] * dx + quad[node, 3] * dy + quad[node, 4] * dz
+        qz = quad[node, 2] * dx + quad[node, 4] * dy + quad[node, 5] * dz
+        rqr = dx * qx + dy * qy + dz * qz
+        inv_r5 = inv_r3 * inv_r2
+        c = 2.5 * rqr * inv_r5 * inv_r2
+        ax += qx * inv_r5 - c * dx
+        ay += qy * inv_r5 - c * dy
+        az += qz * inv_r5 - c * dz
+        p -= 0.5 * rqr * inv_r5
+    return ax, ay, az, p
+
+
+@nb.njit(cache=True, parallel=True)
+def _walk(pos, mass, h, kid, theta, quadrupole, leaves, perm, start, end, left, right, lo, hi,
+          mn, com, quad, hmax, bmax, acc, pot):
+    nl = leaves.shape[0]
+    n_chunks = (nl + CHUNK_LEAVES - 1) // CHUNK_LEAVES
+    for ch in nb.prange(n_chunks):
+        far = np.empty(512, np.int64)
+        near = np.empty(256, np.int64)
+        stack = np.empty(128, np.int64)
+        for li in range(ch * CHUNK_LEAVES, min(nl, (ch + 1) * CHUNK_LEAVES)):
+            leaf = leaves[li]
+            nf, nn = _interaction_lists(leaf, theta, hmax[leaf], left, right, lo, hi, com,
+                                        hmax, bmax, far, near, stack)
+            if nf > far.shape[0] or nn > near.shape[0]:
+                far = np.empty(2 * max(nf, far.shape[0]), np.int64)
+                near = np.empty(2 * max(nn, near.shape[0]), np.int64)
+                nf, nn = _interaction_lists(leaf, theta, hmax[leaf], left, right, lo, hi,
+                                            com, hmax, bmax, far, near, stack)
+            for k in range(start[leaf], end[leaf]):
+                i = perm[k]
+                x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
+                ax = ay = az = 0.0
+                p = 0.0
+                for q in range(nf):
+                    node = far[q]
+                    fx, fy, fz, fp = _multipole(x, y, z, node, mn, com, quad, quadrupole)
+                    ax += fx
+                    ay += fy
+                    az += fz
+                    p += fp
+                hi_ = h[i]
+                for q in range(nn):
+                    node = near[q]
+                    # a leaf too close for the whole group may still pass the opening test
+                    # from this particle (Barnes 1990's per-particle refinement)
+                    dx = x - com[node, 0]
+                    dy = y - com[node, 1]
+                    dz = z - com[node, 2]
+                    d2 = dx * dx + dy * dy + dz * dz
+                    soft = 2.0 * max(hi_, hmax[node])
+                    if node != leaf and bmax[node] * bmax[node] < theta * theta * d2 \
+                            and d2 > soft * soft:
+                        fx, fy, fz, fp = _multipole(x, y, z, node, mn, com, quad, quadrupole)
+                        ax += fx
+                        ay += fy
+                        az += fz
+                        p += fp
+                        continue
+                    for kk in range(start[node], end[node]):
+                        j = perm[kk]
+                        if j == i:
+                            continue
+                        dx = x - pos[j, 0]
+                        dy = y - pos[j, 1]
+                        dz = z - pos[j, 2]
+                        r2 = dx * dx + dy * dy + dz * dz
+                        s2 = 2.0 * max(hi_, h[j])
+                        if r2 >= s2 * s2:  # both kernels: plain Newtonian
+                            inv_r = 1.0 / math.sqrt(r2)
+                            f = mass[j] * inv_r * inv_r * inv_r
+                            pp = mass[j] * inv_r
+                        else:
+                            r = math.sqrt(r2)
+                            f = 0.5 * mass[j] * (force_factor(r, hi_, kid)
+                                                 + force_factor(r, h[j], kid))
+                            pp = 0.5 * mass[j] * (potential_factor(r, hi_, kid)
+                                                  + potential_factor(r, h[j], kid))
+                        ax -= f * dx
+                        ay -= f * dy
+                        az -= f * dz
+                        p -= pp
+                acc[i, 0] = ax
+                acc[i, 1] = ay
+                acc[i, 2] = az
+                pot[i] = p
+
+
+def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: bool = True,
+                 G: float = 1.0):
+    """Softened self-gravity on ``tree`` (built on pos): accelerations (N, 3) and potentials
+    (N,), with E_pot = 1/2 sum m_i phi_i."""
+    pos = np.ascontiguousarray(pos, np.float64)
+    mass = np.ascontiguousarray(mass, np.float64)
+    h = np.ascontiguousarray(h, np.float64)
+    mn, com, quad, hmax, bmax = node_moments(pos, mass, h, tree.perm, tree.start, tree.end,
+                                             tree.left, tree.right, tree.lo, tree.hi)
+    n = pos.shape[0]
+    acc, pot = np.zeros((n, 3)), np.zeros(n)
+    _walk(pos, mass, h, int(kid), float(theta), bool(quadrupole), leaf_nodes(tree),
+          tree.perm, tree.start, tree.end, tree.left, tree.right, tree.lo, tree.hi, mn, com,
+          quad, hmax, bmax, acc, pot)
+    if G != 1.0:
+        acc *= G
+        pot *= G
+    return acc, pot

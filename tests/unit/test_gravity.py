@@ -1,0 +1,88 @@
+"""Softened gravity: kernel integrals, direct summation, Barnes-Hut tree against direct."""
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from hybrid.gravity.direct import direct_gravity
+from hybrid.gravity.softening import _f, _g, force_factor, potential_factor
+from hybrid.gravity.tree import tree_gravity
+from hybrid.sph.density import compute_density
+from hybrid.sph.kernels import w_unit
+from hybrid.sph.tree import build_tree
+
+
+@pytest.mark.parametrize("kid", [0, 1])
+@pytest.mark.parametrize("s", [0.05, 0.3, 0.5, 0.77, 0.999])
+def test_softening_polynomials_are_the_kernel_integrals(kid, s):
+    f = 4 * math.pi * quad(lambda t: w_unit(t, kid) * t * t, 0, s, points=[0.5],
+                           epsabs=1e-15, epsrel=1e-13)[0]
+    g = f / s + 4 * math.pi * quad(lambda t: w_unit(t, kid) * t, s, 1, points=[0.5],
+                                   epsabs=1e-15, epsrel=1e-13)[0]
+    assert _f(s, kid) == pytest.approx(f, rel=1e-11, abs=1e-13)
+    assert _g(s, kid) == pytest.approx(g, rel=1e-11)
+
+
+@pytest.mark.parametrize("kid", [0, 1])
+def test_softened_gravity_is_newtonian_outside_the_kernel_and_continuous(kid):
+    h = 0.3
+    for r in (0.6, 0.9, 5.0):
+        assert force_factor(r, h, kid) == pytest.approx(r**-3, rel=1e-12)
+        assert potential_factor(r, h, kid) == pytest.approx(1 / r, rel=1e-12)
+    below = 0.6 * (1 - 1e-9)
+    assert force_factor(below, h, kid) == pytest.approx(0.6**-3, rel=1e-7)
+    assert potential_factor(below, h, kid) == pytest.approx(1 / 0.6, rel=1e-7)
+    # finite at r = 0, and the small-r branch joins the polynomial
+    assert force_factor(1.19e-6, h, kid) == pytest.approx(force_factor(1.21e-6, h, kid),
+                                                          rel=1e-6)
+
+
+def _star_like(n, seed=1):
+    rng = np.random.default_rng(seed)
+    r = rng.random(n) ** 2  # rho ~ r^-2.5: h varies by ~30x
+    v = rng.normal(size=(n, 3))
+    pos = r[:, None] * v / np.linalg.norm(v, axis=1)[:, None]
+    mass = np.full(n, 1.0 / n)
+    h = np.full(n, 0.05)
+    compute_density(pos, mass, h, kid=0, n_ngb=128)
+    return pos, mass, h
+
+
+def test_direct_summation_conserves_momentum():
+    pos, mass, h = _star_like(2000)
+    acc, _ = direct_gravity(pos, mass, h, 0)
+    force = mass[:, None] * acc
+    assert np.all(np.abs(force.sum(axis=0)) < 1e-13 * np.abs(force).sum(axis=0))
+
+
+def test_tree_matches_direct_summation_at_default_theta():
+    pos, mass, h = _star_like(8000)
+    tree = build_tree(pos)
+    a0, p0 = direct_gravity(pos, mass, h, 0)
+    a, p = tree_gravity(tree, pos, mass, h, 0)  # theta 0.5, quadrupole (the defaults)
+    err = np.linalg.norm(a - a0, axis=1) / np.linalg.norm(a0, axis=1)
+    rms = np.sqrt(np.mean(err**2))
+    assert rms <= 2e-3, f"RMS relative force error {rms:.2e}"
+    e0, e = 0.5 * np.sum(mass * p0), 0.5 * np.sum(mass * p)
+    assert e == pytest.approx(e0, rel=1e-3)
+    # quadrupole terms help: monopole only is worse
+    am, _ = tree_gravity(tree, pos, mass, h, 0, 0.5, False)
+    rms_m = np.sqrt(np.mean((np.linalg.norm(am - a0, axis=1)
+                             / np.linalg.norm(a0, axis=1))**2))
+    assert rms < rms_m
+
+
+def test_uniform_sphere_potential_energy():
+    # uniform sphere M = R = 1: E_pot = -3/5 G M^2 / R
+    rng = np.random.default_rng(7)
+    n = 20000
+    pos = rng.uniform(-1, 1, size=(3 * n, 3))
+    pos = pos[np.linalg.norm(pos, axis=1) < 1.0][:n]
+    mass = np.full(len(pos), 1.0 / len(pos))
+    h = np.full(len(pos), 0.05)
+    tree = build_tree(pos)
+    compute_density(pos, mass, h, kid=0, n_ngb=128, tree=tree)
+    _, pot = tree_gravity(tree, pos, mass, h, 0)
+    e_pot = 0.5 * np.sum(mass * pot)
+    assert e_pot == pytest.approx(-0.6, rel=1e-2)
