@@ -74,7 +74,8 @@ class Simulation:
         if "hydro" in slots:
             from hybrid.sph.hydro import Hydro
 
-            self.hydro = Hydro(scene.sph, scene.eos, self.units, box)
+            self.hydro = Hydro(scene.sph, scene.eos, self.units, box,
+                               self_gravity="self_gravity" in slots)
         self.gravity = None
         if "self_gravity" in slots:
             from hybrid.gravity.stage import SelfGravity
@@ -332,3 +333,62 @@ def run(scene: Scene | str | Path, out: str | Path | None = None, *,
     elif overrides:
         scene = scene.with_overrides(overrides)
     return Simulation(scene, out, overwrite=overwrite).run()
+
+
+def relax(scene: Scene, gas, adiabat, *, log=None):
+    """Relax an SPH star in isolation (a star's set-up; Lucy 1977 style damping): KDK steps
+    of hydro + self-gravity with each particle held on its adiabat (``adiabat.hold``) and the
+    velocities damped, v <- v exp(-dt / tau), tau = star.relax_damping_tdyn t_dyn, until
+    E_kin / |E_pot| < star.relax_tolerance or star.relax_time_tdyn dynamical times have
+    passed. The star is re-centred at rest at the end. Returns (gas, info)."""
+    import time as _time
+
+    from hybrid.gravity.stage import SelfGravity
+    from hybrid.scene import GravityParams
+    from hybrid.sph.hydro import Hydro
+
+    st = scene.star
+    units = get_units(scene.units.constants)
+    hydro = Hydro(scene.sph, scene.eos, units, self_gravity=True)
+    gravity = SelfGravity(scene.gravity or GravityParams(), hydro.kid)
+    t_dyn = math.sqrt(st.radius**3 / st.mass)
+    tau = st.relax_damping_tdyn * t_dyn
+    t_max = st.relax_time_tdyn * t_dyn
+    wall0 = _time.perf_counter()
+
+    def forces():
+        hydro.compute(gas, hold_u=adiabat.hold)
+        gravity.compute(gas, hydro.tree)
+
+    forces()
+    t, steps, ratio = 0.0, 0, math.inf
+    while t < t_max:
+        dt = hydro.timestep(gas)
+        if dt < scene.run.dt_floor:
+            raise FloatingPointError(f"relaxation: timestep {dt:.3e} below run.dt_floor")
+        hydro.sort_particles(gas)
+        adiabat.s = adiabat.s[hydro.last_order]
+        gas.vel += 0.5 * dt * gas.acc
+        gas.pos += dt * gas.vel
+        forces()
+        gas.vel += 0.5 * dt * gas.acc
+        t += dt
+        steps += 1
+        e_kin, _ = hydro.energies(gas)
+        ratio = e_kin / abs(gravity.energy(gas))
+        gas.vel *= math.exp(-dt / tau)
+        if log is not None and steps % 200 == 0:
+            log(f"relax: t = {t:.3f} ({t / t_dyn:.2f} t_dyn), {steps} steps, "
+                f"E_kin/|E_pot| = {ratio:.2e}")
+        if ratio < st.relax_tolerance:
+            break
+    com = np.sum(gas.mass[:, None] * gas.pos, axis=0) / gas.mass.sum()
+    gas.pos -= com
+    gas.vel[:] = 0.0
+    info = {"t_relax": t, "t_relax_tdyn": t / t_dyn, "steps": steps, "ekin_over_epot": ratio,
+            "converged": bool(ratio < st.relax_tolerance),
+            "wall_s": _time.perf_counter() - wall0}
+    if log is not None:
+        log(f"relax: done after {steps} steps, {t / t_dyn:.2f} t_dyn, E_kin/|E_pot| = "
+            f"{ratio:.2e}, {info['wall_s']:.1f} s")
+    return gas, info

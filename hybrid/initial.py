@@ -126,4 +126,39 @@ def _sedov(scene: Scene):
 
 SEDOV_ENERGY = 1.0
 
-_BUILDERS = {"encounter": _encounter, "sod": _sod, "wave": _wave, "sedov": _sedov}
+def _star(scene: Scene):
+    """An isolated SPH star at rest at the origin, relaxed (from the cache when it exists)."""
+    from hybrid.stars.build import build_star
+    from hybrid.units import get_units
+
+    if scene.star.point_mass:
+        raise SceneError("star.point_mass", "initial.kind = 'star' evolves an SPH star; a "
+                         "point-mass star needs initial.kind = 'encounter'")
+    if scene.star.core_mass > 0:
+        raise SceneError("star.core_mass", "a point-mass core needs the gas <-> point-mass "
+                         "coupling, not available in this version yet")
+    gas, _, _ = build_star(scene, get_units(scene.units.constants))
+    return gas, None, np.zeros(3)
+
+
+def _evrard(scene: Scene):
+    """Evrard (1988) collapse: M = R = G = 1, rho = 1 / (2 pi r) (so M(r) = r^2), u = 0.05,
+    at rest; an hcp ball stretch-mapped to M(r) = r^2, initial.n_particles particles."""
+    from hybrid.stars.placement import hcp_ball
+    from hybrid.sph.density import h_from_density
+
+    n = scene.initial.n_particles
+    ball = hcp_ball(n)
+    r0 = np.linalg.norm(ball, axis=1)
+    r = np.minimum(r0, 1.0) ** 1.5  # M(r) = r^2 = r0^3
+    pos = ball * np.where(r0 > 0, r / np.where(r0 > 0, r0, 1.0), 0.0)[:, None]
+    mass = np.full(n, 1.0 / n)
+    rho = 1.0 / (2.0 * np.pi * np.maximum(r, 1e-3))
+    nn = (scene.sph.n_neighbours if scene.sph is not None else 128)
+    gas = GasState(pos=pos, vel=np.zeros_like(pos), mass=mass, u=np.full(n, 0.05),
+                   h=h_from_density(mass, rho, nn), rho=rho)
+    return gas, None, np.zeros(3)
+
+
+_BUILDERS = {"encounter": _encounter, "sod": _sod, "wave": _wave, "sedov": _sedov, "star": _star,
+             "evrard": _evrard}

@@ -71,6 +71,7 @@ class InitialParams:
     kind: str = _p("encounter", "what to set up",
                    choices=("encounter", "star", "sod", "sedov", "evrard", "wave"))
     resolution: int = _p(256, "test boxes: particles per unit length (left state for sod)", lo=2)
+    n_particles: int = _p(10_000, "evrard: number of particles", lo=2)
     amplitude: float = _p(0.01, "wave: relative density amplitude", lo=0.0, hi=0.5)
 
 
@@ -83,6 +84,12 @@ class StarParams:
     polytrope_n: float = _p(3.0, "polytropic index", lo=0.0, hi=5.0, hi_open=True)
     n_particles: int = _p(10_000, "number of SPH particles", lo=1)
     relax: bool = _p(True, "relax the star before the run")
+    relax_time_tdyn: float = _p(15.0, "longest relaxation, in dynamical times sqrt(R^3/GM)",
+                                lo=0.0, lo_open=True)
+    relax_tolerance: float = _p(1e-6, "relaxation stops when E_kin/|E_pot| falls below this",
+                                lo=0.0, lo_open=True)
+    relax_damping_tdyn: float = _p(0.3, "velocity damping time during relaxation, in "
+                                   "dynamical times", lo=0.0, lo_open=True)
     mu: float = _p(0.62, "mean molecular weight when the profile has no composition",
                    lo=0.0, lo_open=True)
     core_mass: float = _p(0.0, "mass of a point-mass stellar core (0: none)", lo=0.0, unit="Msun")
@@ -400,6 +407,10 @@ class Scene:
                     raise SceneError(sec, f"initial.kind = 'encounter' needs a [{sec}] section")
         if kind == "star" and self.star is None:
             raise SceneError("star", "initial.kind = 'star' needs a [star] section")
+        if kind in ("star", "evrard") and (self.gravity is None
+                                            or not self.gravity.self_gravity):
+            raise SceneError("gravity.self_gravity", f"initial.kind = {kind!r} is held "
+                             "together by self-gravity: add [gravity] with self_gravity = true")
         if self.orbit is not None:
             self._validate_orbit()
         if self.star is not None:

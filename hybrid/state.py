@@ -39,6 +39,7 @@ class GasState:
     cs: np.ndarray = None
     divv: np.ndarray = None
     curlv: np.ndarray = None
+    zeta: np.ndarray = None        # softening grad-h term zeta_i (Price & Monaghan 2007 eq. 27)
 
     def __post_init__(self):
         def f64(a):
@@ -51,7 +52,8 @@ class GasState:
         self.mass = f64(np.broadcast_to(self.mass, (n,)))
         self.u = f64(np.broadcast_to(self.u, (n,)))
         self.h = f64(np.broadcast_to(self.h, (n,)))
-        for name in ("rho", "du", "du_fb", "pot", "omega", "pressure", "cs", "divv", "curlv"):
+        for name in ("rho", "du", "du_fb", "pot", "omega", "pressure", "cs", "divv", "curlv",
+                     "zeta"):
             a = getattr(self, name)
             setattr(self, name, np.zeros(n) if a is None else f64(np.broadcast_to(a, (n,))))
         self.mu = np.full(n, 0.62) if self.mu is None else f64(np.broadcast_to(self.mu, (n,)))

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numba as nb
 
-__all__ = ["force_factor", "potential_factor"]
+__all__ = ["force_factor", "potential_factor", "dphi_dh"]
 
 
 @nb.njit(cache=True, inline="always")
@@ -69,3 +69,16 @@ def potential_factor(r: float, h: float, kid: int) -> float:
     if r >= big_h:
         return 1.0 / r
     return _g(r / big_h, kid) / big_h
+
+
+@nb.njit(cache=True, inline="always")
+def dphi_dh(r: float, h: float, kid: int) -> float:
+    """d phi / dh of the kernel potential phi(r, h) = -P(r, h) (per unit G m):
+    (2 / H^2) (g(s) - f(s) / s) inside the kernel (using g' = -f / s^2), 0 outside. Enters
+    zeta_i of the energy-conserving softening terms (Price & Monaghan 2007 eqs. 26-27)."""
+    big_h = 2.0 * h
+    if r >= big_h:
+        return 0.0
+    s = r / big_h
+    fs = _f(s, kid) / s if s > 0.0 else 0.0
+    return 2.0 / (big_h * big_h) * (_g(s, kid) - fs)

@@ -18,6 +18,7 @@ import math
 import numba as nb
 import numpy as np
 
+from hybrid.gravity.softening import dphi_dh
 from hybrid.sph.kernels import dw_unit, kernel_dwdr, kernel_w_dwdr_dwdh, w_unit
 from hybrid.sph.neighbours import (CHUNK_LEAVES, gather, leaf_nodes, periodic_delta,
                                    point_node_dist2)
@@ -87,7 +88,8 @@ def _grow(rb, mb, jb):
 
 @nb.njit(cache=True, parallel=True)
 def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, left, right,
-                  lo, hi, box, kid, n_ngb, hfloor, hceiling, rho, omega, divv, curlv):
+                  lo, hi, box, kid, n_ngb, hfloor, hceiling, rho, omega, divv, curlv,
+                  want_zeta, zeta):
     """One round over the leaves holding pending particles: solve h_i with the neighbours
     within search[i]; pending[i] stays True when the solution needs a longer reach."""
     nl = leaves.shape[0]
@@ -154,6 +156,7 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                     r_s, d_s = 0.0, 0.0
                 dv = 0.0
                 cx = cy = cz = 0.0
+                zs = 0.0
                 two_h = 2.0 * hs
                 for q in range(m):
                     r = rb[q]
@@ -169,6 +172,8 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                         d_s += mb[q] * dwdh
                     else:
                         dwdr = kernel_dwdr(r, hs, kid)
+                    if want_zeta:
+                        zs += mb[q] * dphi_dh(r, hs, kid)
                     j = jb[q]
                     dx = periodic_delta(x - pos[j, 0], box[0])
                     dy = periodic_delta(y - pos[j, 1], box[1])
@@ -184,6 +189,10 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                 rho[i] = r_s
                 omega[i] = 1.0 if clamped else 1.0 + hs / (3.0 * r_s) * d_s
                 divv[i] = dv / r_s
+                # zeta_i = (dh/drho) sum_j m_j dphi(r_ij, h_i)/dh, dh/drho = -h / (3 rho)
+                # (0 for a clamped h, which does not follow rho)
+                if want_zeta:
+                    zeta[i] = 0.0 if clamped else -hs / (3.0 * r_s) * zs
                 curlv[i] = math.sqrt(cx * cx + cy * cy + cz * cz) / r_s
 
 
@@ -193,10 +202,11 @@ def h_from_density(mass, rho, n_ngb):
 
 
 def compute_density(pos, mass, h, *, kid, n_ngb, hfloor=0.0, hceiling=math.inf, box=None,
-                    tree=None, vel=None, max_rounds=12):
+                    tree=None, vel=None, zeta=None, max_rounds=12):
     """Update h in place and return (rho, omega, divv, curlv, tree).
 
-    pos (N, 3); mass, h (N,); vel (N, 3) or None (then div v = curl v = 0). The first round
+    pos (N, 3); mass, h (N,); vel (N, 3) or None (then div v = curl v = 0); zeta (N,) or
+    None: when given, filled with the softening grad-h terms of self-gravity. The first round
     searches 1.1 x the current kernel radius (h changes by a few per cent per step); particles
     whose h grows beyond their reach are redone alone with a 1.6x longer one.
     """
@@ -213,7 +223,8 @@ def compute_density(pos, mass, h, *, kid, n_ngb, hfloor=0.0, hceiling=math.inf, 
     for _ in range(max_rounds):
         _density_pass(pos, vel, mass, h, search, pending, leaves, tree.perm, tree.start,
                       tree.end, tree.left, tree.right, tree.lo, tree.hi, box, kid,
-                      float(n_ngb), float(hfloor), float(h_cap), rho, omega, divv, curlv)
+                      float(n_ngb), float(hfloor), float(h_cap), rho, omega, divv, curlv,
+                      zeta is not None, zeta if zeta is not None else rho)
         if not pending.any():
             return rho, omega, divv, curlv, tree
         # grow the reach only where needed; finished particles are not revisited

@@ -73,3 +73,60 @@ def u_gas_radiation(rho, temperature, mu, k_over_mh, a_rad):
     """Specific internal energy of eq. 1.9 (inverse of temperature_gas_radiation)."""
     t = np.asarray(temperature, dtype=np.float64)
     return 1.5 * k_over_mh * t / mu + a_rad * t**4 / rho
+
+
+@nb.njit(cache=True)
+def temperature_from_pressure(rho, p, mu, k_over_mh, a_rad):
+    """T with P = rho (k/m_H) T / mu + a T^4 / 3 (Newton from above; P increases with T).
+    Arrays (N,) -> (N,); for setting up stars from a profile's (rho, P)."""
+    out = np.empty(rho.shape[0])
+    for i in range(rho.shape[0]):
+        b = rho[i] * k_over_mh / mu[i]
+        c = a_rad / 3.0
+        t = min(p[i] / b, (p[i] / c) ** 0.25)
+        for _ in range(100):
+            t3 = t * t * t
+            dt = (c * t3 * t + b * t - p[i]) / (4.0 * c * t3 + b)
+            t -= dt
+            if abs(dt) <= 1e-15 * t:
+                break
+        out[i] = t
+    return out
+
+
+@nb.njit(cache=True, inline="always")
+def entropy_gas_radiation(rho, t, mu, k_over_mh, a_rad):
+    """Specific entropy of gas + radiation in units of k/m_H, up to a constant:
+    s = (3/2 ln T - ln rho) / mu + 4 a T^3 / (3 rho k/m_H)."""
+    return (1.5 * math.log(t) - math.log(rho)) / mu + 4.0 * a_rad * t * t * t / (
+        3.0 * rho * k_over_mh)
+
+
+@nb.njit(cache=True, parallel=True)
+def u_on_adiabat(rho, s, mu, k_over_mh, a_rad, u):
+    """u(rho, s) of gas + radiation: solve entropy_gas_radiation(rho, T) = s for T (Newton in
+    ln T; ds/dlnT = 3/(2 mu) + 4 a T^3 / (rho k/m_H) > 0), then u of eq. 1.9. Writes u."""
+    for i in nb.prange(rho.shape[0]):
+        # ideal-gas guess, then Newton on ln T
+        lnt = (s[i] * mu[i] + math.log(rho[i])) / 1.5
+        for _ in range(100):
+            t = math.exp(lnt)
+            f = entropy_gas_radiation(rho[i], t, mu[i], k_over_mh, a_rad) - s[i]
+            df = 1.5 / mu[i] + 4.0 * a_rad * t * t * t / (rho[i] * k_over_mh)
+            step = f / df
+            if step > 2.0:
+                step = 2.0
+            lnt -= step
+            if abs(step) < 1e-13:
+                break
+        t = math.exp(lnt)
+        u[i] = 1.5 * k_over_mh * t / mu[i] + a_rad * t * t * t * t / rho[i]
+
+
+@nb.njit(cache=True)
+def entropy_gas_radiation_np(rho, t, mu, k_over_mh, a_rad):
+    """entropy_gas_radiation over arrays (N,) -> (N,)."""
+    out = np.empty(rho.shape[0])
+    for i in range(rho.shape[0]):
+        out[i] = entropy_gas_radiation(rho[i], t[i], mu[i], k_over_mh, a_rad)
+    return out

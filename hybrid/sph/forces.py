@@ -39,9 +39,9 @@ VISCOSITY_IDS = {"standard": 0, "signal": 1}
 
 
 @nb.njit(cache=True, parallel=True)
-def _forces(pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv, leaves, rmax_node,
-            perm, start, end, left, right, lo, hi, box, kid, alpha, beta, balsara, visc, acc,
-            du, vsig):
+def _forces(pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv, zeta, use_zeta, leaves,
+            rmax_node, perm, start, end, left, right, lo, hi, box, kid, alpha, beta, balsara,
+            visc, acc, du, vsig):
     nl = leaves.shape[0]
     n_chunks = (nl + CHUNK_LEAVES - 1) // CHUNK_LEAVES
     for ch in nb.prange(n_chunks):
@@ -56,14 +56,14 @@ def _forces(pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv, leaves, rm
                               stack)
             for k in range(start[leaf], end[leaf]):
                 _particle_forces(perm[k], cand, nc, rmax_node, perm, start, end, lo, hi, pos,
-                                 vel, mass, h, rho, omega, pressure, cs, divv, curlv, box, kid,
-                                 alpha, beta, balsara, visc, acc, du, vsig)
+                                 vel, mass, h, rho, omega, pressure, cs, divv, curlv, zeta,
+                                 use_zeta, box, kid, alpha, beta, balsara, visc, acc, du, vsig)
 
 
 @nb.njit(cache=True, inline="always")
 def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel, mass, h, rho,
-                     omega, pressure, cs, divv, curlv, box, kid, alpha, beta, balsara, visc,
-                     acc, du, vsig):
+                     omega, pressure, cs, divv, curlv, zeta, use_zeta, box, kid, alpha, beta,
+                     balsara, visc, acc, du, vsig):
     """Sum the pair terms of particle i over the particles of the candidate nodes with
     r_ij < 2 max(h_i, h_j)."""
     h_i = h[i]
@@ -71,6 +71,7 @@ def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel,
     inv_hi4 = (inv_hi * inv_hi) * (inv_hi * inv_hi)
     xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
     pri = pressure[i] / (omega[i] * rho[i] * rho[i])
+    zeta_i = 0.5 * zeta[i] / omega[i] if use_zeta else 0.0
     fi = 1.0
     if balsara:
         dv = abs(divv[i])
@@ -129,6 +130,9 @@ def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel,
                 vmax = vs_pair
             gbar = 0.5 * (gi + gj)
             coef = mass[j] * (pri * gi + prj * gj + pi_ij * gbar)
+            if use_zeta:
+                # softening grad-h terms (Price & Monaghan 2007 eq. 25), G = 1
+                coef += mass[j] * (zeta_i * gi + 0.5 * zeta[j] / omega[j] * gj)
             ax -= coef * dx
             ay -= coef * dy
             az -= coef * dz
@@ -142,12 +146,15 @@ def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel,
 
 
 def hydro_forces(tree, pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv, box, kid,
-                 alpha, beta, balsara, visc, acc, du, vsig):
+                 alpha, beta, balsara, visc, acc, du, vsig, zeta=None):
     """Hydrodynamic accelerations (written into acc (N, 3)), du/dt (du (N,)) and the largest
     pair signal speed of each particle (vsig (N,), for the Courant limit), summed over all j
-    with r_ij < 2 max(h_i, h_j) found on ``tree`` (built on these positions)."""
+    with r_ij < 2 max(h_i, h_j) found on ``tree`` (built on these positions). With zeta
+    (self-gravity on), the softening grad-h force terms are added to acc."""
     rmax = node_hmax(tree.perm, tree.start, tree.end, tree.left, tree.right, 2.0 * h)
-    _forces(pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv, leaf_nodes(tree), rmax,
+    use_zeta = zeta is not None
+    _forces(pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv,
+            zeta if use_zeta else rho, use_zeta, leaf_nodes(tree), rmax,
             tree.perm, tree.start, tree.end, tree.left, tree.right, tree.lo, tree.hi,
             np.asarray(box, np.float64), kid, float(alpha), float(beta), bool(balsara),
             int(visc), acc, du, vsig)

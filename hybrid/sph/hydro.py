@@ -21,7 +21,8 @@ __all__ = ["Hydro"]
 class Hydro:
     """SPH hydrodynamics for one scene: ``compute(gas)`` fills rho, h, P, c_s, acc, du."""
 
-    def __init__(self, sph: SPHParams | None, eos: EOSParams | None, units, box=None):
+    def __init__(self, sph: SPHParams | None, eos: EOSParams | None, units, box=None,
+                 self_gravity: bool = False):
         self.p = sph or SPHParams()
         self.eos = eos or EOSParams()
         self.kid = KERNEL_IDS[self.p.kernel]
@@ -32,6 +33,10 @@ class Hydro:
         self.temperature = None
         self.vsig = None
         self.tree = None
+        self.last_order = None  # the permutation of the last sort_particles
+        # with self-gravity the density pass also gives zeta and the force loop adds the
+        # softening grad-h terms (energy conservation with adaptive softening)
+        self.self_gravity = bool(self_gravity)
 
     def wrap(self, pos: np.ndarray) -> None:
         """Map positions into the periodic box [-L/2, L/2) along periodic axes."""
@@ -54,17 +59,21 @@ class Hydro:
         else:
             perm = self.tree.perm
         gas.reorder(perm)
+        self.last_order = perm  # for per-particle arrays kept outside the gas state
         self.tree = None  # its particle indices refer to the old order
 
-    def compute(self, gas) -> None:
+    def compute(self, gas, hold_u=None) -> None:
         """Density (updating h), EOS, velocity derivatives, hydro accelerations and du/dt.
 
         Overwrites gas.acc with the hydro acceleration (gravity adds to it afterwards).
+        ``hold_u(gas)``, when given, sets u from the new densities before the EOS (the
+        adiabat held during a star's relaxation).
         """
         p = self.p
         rho, omega, divv, curlv, tree = compute_density(
             gas.pos, gas.mass, gas.h, kid=self.kid, n_ngb=p.n_neighbours, hfloor=p.hfloor,
-            hceiling=p.hceiling, box=self.box, vel=gas.vel)
+            hceiling=p.hceiling, box=self.box, vel=gas.vel,
+            zeta=gas.zeta if self.self_gravity else None)
         self.tree = tree
         gas.rho, gas.omega, gas.divv, gas.curlv = rho, omega, divv, curlv
         periodic = self.box[self.box > 0]
@@ -72,13 +81,16 @@ class Hydro:
             raise ValueError(f"kernel radius 2h = {2 * gas.h.max():.4g} reaches half the "
                              f"periodic box ({periodic.min():.4g}): widen the box or lower "
                              "sph.n_neighbours")
+        if hold_u is not None:
+            hold_u(gas)
         self.equation_of_state(gas)
         if self.vsig is None or self.vsig.shape[0] != gas.n:
             self.vsig = np.zeros(gas.n)
         hydro_forces(tree, gas.pos, gas.vel, gas.mass, gas.h, gas.rho, gas.omega, gas.pressure,
                      gas.cs, gas.divv, gas.curlv, self.box, self.kid,
                      float(p.av_alpha), float(p.av_beta), bool(p.balsara), self.visc,
-                     gas.acc, gas.du, self.vsig)
+                     gas.acc, gas.du, self.vsig,
+                     zeta=gas.zeta if self.self_gravity else None)
 
     def equation_of_state(self, gas) -> None:
         if self.eos.kind == "ideal":

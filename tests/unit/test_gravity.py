@@ -86,3 +86,35 @@ def test_uniform_sphere_potential_energy():
     _, pot = tree_gravity(tree, pos, mass, h, 0)
     e_pot = 0.5 * np.sum(mass * pot)
     assert e_pot == pytest.approx(-0.6, rel=1e-2)
+
+
+def test_softening_grad_h_terms_conserve_energy():
+    """-sum m v.(a_grav + a_zeta) equals dE_pot/dt with h following rho (finite difference):
+    the zeta terms (Price & Monaghan 2007 eq. 25) make adaptive softening conservative."""
+    from hybrid.sph.forces import hydro_forces
+
+    rng = np.random.default_rng(2)
+    n = 800
+    pos = rng.normal(size=(n, 3))
+    vel = rng.normal(size=(n, 3))
+    m = np.full(n, 1.0 / n)
+
+    def e_pot(p):
+        h = np.full(n, 0.2)
+        compute_density(p, m, h, kid=0, n_ngb=64)
+        acc, phi = direct_gravity(p, m, h, 0)
+        return 0.5 * np.sum(m * phi), acc
+
+    _, a_grav = e_pot(pos)
+    eps = 1e-6
+    rate = (e_pot(pos + eps * vel)[0] - e_pot(pos - eps * vel)[0]) / (2 * eps)
+    h, zeta = np.full(n, 0.2), np.zeros(n)
+    rho, om, dv, cv, tree = compute_density(pos, m, h, kid=0, n_ngb=64, zeta=zeta)
+    a_zeta, du, vs = np.zeros((n, 3)), np.zeros(n), np.zeros(n)
+    zero = np.zeros(n)
+    hydro_forces(tree, pos, vel, m, h, rho, om, zero, zero, dv, cv, np.zeros(3), 0, 0.0, 0.0,
+                 False, 0, a_zeta, du, vs, zeta=zeta)
+    power = -np.sum(m * np.einsum("ij,ij->i", vel, a_grav + a_zeta))
+    without = -np.sum(m * np.einsum("ij,ij->i", vel, a_grav))
+    assert power == pytest.approx(rate, rel=1e-6)
+    assert abs(without / rate - 1) > 1e-2  # the terms matter at this level

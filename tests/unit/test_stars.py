@@ -1,0 +1,84 @@
+"""Stellar profiles (Lane-Emden, TWIN table, MESA), stretch-mapped placement, adiabats."""
+import numpy as np
+import pytest
+
+from hybrid.analytic.lane_emden import lane_emden
+from hybrid.scene import EOSParams
+from hybrid.sph.eos import temperature_from_pressure, u_gas_radiation
+from hybrid.stars.build import Adiabat
+from hybrid.stars.placement import hcp_ball, stretch_map
+from hybrid.stars.profiles import ProfileError, polytrope_profile, read_mesa, read_twin
+from hybrid.units import get_units
+
+
+@pytest.mark.parametrize("n, xi1, mass", [(1.0, np.pi, np.pi), (1.5, 3.65375, 2.71406),
+                                         (3.0, 6.89685, 2.01824)])
+def test_lane_emden_surface_and_mass(n, xi1, mass):
+    # Chandrasekhar (1939) Table 4: xi_1 and -xi_1^2 theta'(xi_1)
+    xi, th, dth, x1 = lane_emden(n)
+    assert x1 == pytest.approx(xi1, abs=2e-5)
+    assert -x1**2 * dth[-1] == pytest.approx(mass, abs=2e-5)
+
+
+def test_polytrope_profile_is_in_hydrostatic_equilibrium():
+    p = polytrope_profile(3.0, 8.0, 3.821)
+    assert p.mass == 8.0 and p.radius == pytest.approx(3.821)
+    r, m, rho, pr = p.r[1:-1], p.m[1:-1], p.rho[1:-1], p.pressure[1:-1]
+    dpdr = np.gradient(p.pressure, p.r)[1:-1]
+    inner = m < 0.99 * p.mass
+    assert np.allclose(dpdr[inner], -m[inner] * rho[inner] / r[inner]**2, rtol=2e-3)
+
+
+def test_twin_table_reads_the_thesis_star(twin_profile):
+    prof = read_twin(twin_profile, get_units("starsmasher"))
+    assert prof.mass == pytest.approx(8.0, rel=1e-4)
+    assert prof.radius == pytest.approx(3.8215, rel=1e-4)
+    assert np.all(np.diff(prof.m) >= 0) and np.all(prof.rho > 0)
+    assert 0.6 < prof.mu.min() < prof.mu.max() < 0.7  # X ~ 0.63-0.70, fully ionised
+
+
+def test_mesa_profile_reader(tmp_path):
+    r = np.linspace(3.0, 0.01, 50)   # MESA lists the surface first
+    m = 2.0 * (r / 3.0) ** 2
+    rows = "\n".join(f"{a:.6e} {b:.6e} {np.log10(1e-2 / b):.6e} {np.log10(1e15 / b):.6e} 0.7 0.28"
+                     for a, b in zip(m, r))
+    f = tmp_path / "profile1.data"
+    f.write_text("1 2\nmodel_number star_age\n1 1e6\n\n1 2 3 4 5 6\n"
+                 "mass radius logRho logP x_mass_fraction_H y_mass_fraction_He\n" + rows)
+    prof = read_mesa(f, get_units("iau"))
+    assert prof.r[0] == 0 and prof.radius == pytest.approx(3.0 * 6.957e10 / 6.957e10)
+    assert prof.mass == pytest.approx(2.0 * 1.98847e33 / get_units("iau").msun_g)
+    assert prof.mu[-1] == pytest.approx(1 / (2 * 0.7 + 0.75 * 0.28 + 0.5 * 0.02))
+    bad = tmp_path / "bad.data"
+    bad.write_text("x\n")
+    with pytest.raises(ProfileError):
+        read_mesa(bad, get_units("iau"))
+
+
+@pytest.mark.parametrize("source", ["polytrope", "twin"])
+def test_placement_reaches_the_surface(source, request):
+    if source == "twin":
+        prof = read_twin(request.getfixturevalue("twin_profile"), get_units("starsmasher"))
+    else:
+        prof = polytrope_profile(3.0, 8.0, 3.821)
+    n = 3000
+    ball = hcp_ball(n)
+    assert ball.shape == (n, 3)
+    assert np.allclose(ball.mean(axis=0), 0.0, atol=1e-12)
+    pos = stretch_map(ball, prof)
+    r = np.sort(np.linalg.norm(pos, axis=1))
+    for f in (0.5, 0.9, 0.99):
+        # the radius enclosing a fraction f of the (equal-mass) particles
+        assert r[int(f * n) - 1] == pytest.approx(prof.radius_enclosing(f), rel=0.05), f
+
+
+def test_adiabat_reproduces_the_profile_pressure_with_radiation():
+    units = get_units("iau")
+    kmh, a = units.temperature_factor(), units.a_rad_code()
+    rho = np.array([1e-6, 1e-3, 1.0, 3.0])
+    t = np.array([3e-5, 1e-3, 2e-3, 5e-3]) / kmh * 1e-3  # a few 1e4..1e7 K
+    mu = np.full(4, 0.62)
+    p = rho * kmh * t / mu + a * t**4 / 3
+    assert np.allclose(temperature_from_pressure(rho, p, mu, kmh, a), t, rtol=1e-12)
+    ad = Adiabat(EOSParams(kind="ideal+radiation"), units, rho, p, mu)
+    assert np.allclose(ad.u0(rho, p, mu), u_gas_radiation(rho, t, mu, kmh, a), rtol=1e-10)
