@@ -18,7 +18,7 @@ import h5py
 import numpy as np
 
 from hybrid.io.atomic import atomic_path
-from hybrid.scene import EOSParams, GravityParams, SPHParams
+from hybrid.scene import EOSParams, GravityParams, SceneError, SPHParams
 from hybrid.sph.density import h_from_density
 from hybrid.sph.eos import temperature_from_pressure, entropy_gas_radiation_np
 from hybrid.state import GasState
@@ -94,6 +94,11 @@ def place_star(scene, units):
     """(gas, profile, adiabat) of the unrelaxed star centred at rest at the origin."""
     st = scene.star
     profile = load_profile(st, scene.profile_path(), units)
+    for key, want, got in (("star.mass", st.mass, profile.mass),
+                           ("star.radius", st.radius, profile.radius)):
+        if abs(got / want - 1) > 0.01:
+            raise SceneError(key, f"got {want:g}, but the profile {profile.source} has "
+                             f"{got:.5g}: they must agree to 1%")
     pos = stretch_map(hcp_ball(st.n_particles), profile)
     n = len(pos)
     mass = np.full(n, profile.mass / n)

@@ -1,0 +1,34 @@
+"""Sedov-Taylor blast against the similarity solution (hybrid.analytic.sedov) at t = 0.1.
+
+Run at 36^3 = 46656 particles (the scene's default is 46^3 ~ 1e5) to keep the suite short.
+Measured here: density peak at 0.4475 vs 0.4585 (-2.4%), energy -5.2e-4, momentum 5e-16
+(46^3: -0.8%, -9.9e-4 at courant 0.3; 40^3: -1.3%, -5.3e-4).
+"""
+import numpy as np
+import pytest
+
+import hybrid
+from hybrid.analytic.sedov import sedov_radius
+
+
+@pytest.mark.slow
+def test_sedov_blast(scenes_dir):
+    scene = hybrid.Scene.from_toml(scenes_dir / "sedov.toml", ["initial.resolution=36"])
+    sim = hybrid.Simulation(scene).run()
+    gas, d = sim.gas, sim.diagnostics
+    r = np.linalg.norm(gas.pos, axis=1)
+    # radially binned mean density, bins of 0.005; the peak bin's centre
+    edges = np.arange(0.0, 0.5 + 1e-12, 0.005)
+    k = np.digitize(r, edges) - 1
+    inside = k < len(edges) - 1
+    sums = np.bincount(k[inside], weights=gas.rho[inside], minlength=len(edges) - 1)
+    counts = np.bincount(k[inside], minlength=len(edges) - 1)
+    profile = np.where(counts > 0, sums / np.maximum(counts, 1), 0.0)
+    r_peak = 0.5 * (edges[:-1] + edges[1:])[np.argmax(profile)]
+    r_exact = sedov_radius(sim.t, 1.0, 1.0, 5 / 3)
+    assert abs(r_peak / r_exact - 1) <= 0.03, f"peak at {r_peak:.4f}, exact {r_exact:.4f}"
+    e = d["e_tot"]
+    assert abs(e[-1] / e[0] - 1) < 1e-3, "total energy"
+    p_scale = np.sum(gas.mass * np.linalg.norm(gas.vel, axis=1))
+    p = np.array([d["px"][-1], d["py"][-1], d["pz"][-1]])
+    assert np.all(np.abs(p) < 1e-12 * p_scale), "linear momentum"

@@ -1,0 +1,47 @@
+"""A relaxed SPH star sits still: evolved in isolation for 10 dynamical times, the radii
+enclosing 50% and 90% of the mass change by <= 2% and the total energy by <= 1e-3.
+
+Run at N = 1000 to keep the suite short (the relaxed star is cached in a temporary
+directory). The issue's N = 1e4 figures, including the density error against the profile,
+come from benchmarks/star_relax.py (docs/performance.md).
+"""
+import math
+
+import numpy as np
+import pytest
+
+import hybrid
+
+
+def _mass_radii(gas, fractions):
+    r = np.linalg.norm(gas.pos - np.average(gas.pos, axis=0, weights=gas.mass), axis=1)
+    o = np.argsort(r)
+    cm = np.cumsum(gas.mass[o]) / gas.mass.sum()
+    return np.array([r[o][np.searchsorted(cm, f)] for f in fractions])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("source", ["polytrope", "twin"])
+def test_relaxed_star_stays_in_equilibrium(scenes_dir, tmp_path, monkeypatch, source,
+                                           request):
+    monkeypatch.setenv("HYBRID_CACHE", str(tmp_path))
+    t_dyn = math.sqrt(3.821**3 / 8.0)
+    # a 5 t_dyn relaxation (E_kin/|E_pot| ~ 1e-5) keeps the test short; the shipped default
+    # is 15 t_dyn or E_kin/|E_pot| < 1e-6
+    sets = ["star.n_particles=1000", "star.relax_time_tdyn=5", f"run.t_end={10 * t_dyn}",
+            f"output.diagnostics_dt={t_dyn}"]
+    if source == "twin":
+        path = request.getfixturevalue("twin_profile")
+        sets += [f"star.profile='{path}'", "star.radius=3.8215", "eos.kind='ideal+radiation'",
+                 "units.constants='starsmasher'"]
+    scene = hybrid.Scene.from_toml(scenes_dir / "star.toml", sets)
+    sim = hybrid.Simulation(scene)
+    before = _mass_radii(sim.gas, (0.5, 0.9))
+    sim.run()
+    after = _mass_radii(sim.gas, (0.5, 0.9))
+    d = sim.diagnostics
+    change = np.abs(after / before - 1)
+    assert np.all(change <= 0.02), f"radii enclosing 50%, 90% of the mass changed by {change}"
+    e = d["e_tot"]
+    assert np.max(np.abs(e / e[0] - 1)) < 1e-3, "total energy"
+    assert np.all(np.isfinite(sim.gas.u)) and np.all(sim.gas.u > 0)
