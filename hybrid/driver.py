@@ -67,7 +67,7 @@ class Simulation:
         self.out = Path(out) if out is not None else None
         if self.out is not None:
             _check_run_directory(self.out, overwrite)
-        gas, pts, box = build_initial(scene)
+        gas, pts, box, self.setup = build_initial(scene)
         self.box = box
         # Slots filled once from the stage list; an absent stage is None and costs nothing.
         self.hydro = None
@@ -95,6 +95,11 @@ class Simulation:
     @property
     def t(self) -> float:
         return self.state.t
+
+    @property
+    def star_info(self) -> Optional[dict]:
+        """How the star was relaxed (steps, t_relax, E_kin/|E_pot|, converged, cached)."""
+        return self.setup.get("relaxation")
 
     @property
     def gas(self):
@@ -132,9 +137,10 @@ class Simulation:
         return self
 
     def step(self) -> "Simulation":
-        """Advance by one step (orbit-only: to the next output time) and do due outputs."""
+        """Advance by one step (gas: one KDK step, shortened to land on the next output
+        time; orbit-only: to the next output time) and do the outputs that are due."""
         self._start()
-        self._advance(min(self._next_output_time(), self.scene.run.t_end))
+        self._advance(min(self._next_output_time(), self.scene.run.t_end), max_steps=1)
         self._scheduled_outputs()
         return self
 
@@ -144,11 +150,13 @@ class Simulation:
             self._diag_writer = None
 
     # -- the step ---------------------------------------------------------------------------
-    def _advance(self, t_target: float) -> None:
-        """Advance the state to t_target (an output time or t_end)."""
+    def _advance(self, t_target: float, max_steps: int | None = None) -> None:
+        """Advance the state to t_target (an output time or t_end), or by max_steps."""
         if self.state.gas is not None:
             st = self.state
-            while st.t < t_target and st.steps < self.scene.run.max_steps:
+            stop = self.scene.run.max_steps if max_steps is None else min(
+                self.scene.run.max_steps, st.steps + max_steps)
+            while st.t < t_target and st.steps < stop:
                 dt = self.hydro.timestep(st.gas)
                 if dt < self.scene.run.dt_floor:
                     self._crash(f"timestep {dt:.3e} fell below run.dt_floor = "
@@ -362,8 +370,9 @@ def relax(scene: Scene, gas, adiabat, *, log=None):
 
     forces()
     t, steps, ratio = 0.0, 0, math.inf
+    c_ratio = st.relax_courant / hydro.p.courant
     while t < t_max:
-        dt = hydro.timestep(gas)
+        dt = c_ratio * hydro.timestep(gas)
         if dt < scene.run.dt_floor:
             raise FloatingPointError(f"relaxation: timestep {dt:.3e} below run.dt_floor")
         hydro.sort_particles(gas)

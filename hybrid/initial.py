@@ -2,9 +2,10 @@
 
 ``initial.kind`` picks the set-up: "encounter" (BH + star on the orbit of [orbit]), "star"
 (an isolated star), and the test boxes of the SPH validation suite ("sod", "sedov", "evrard").
-Each builder returns ``(gas, point_masses, box)``: a :class:`hybrid.state.GasState` or None,
-a dict of point-mass arrays (``masses, positions, velocities, kinds, softenings``) or None, and
-the periodic box (3,) (0 along open axes).
+Each builder returns ``(gas, point_masses, box[, info])``: a :class:`hybrid.state.GasState`
+or None, a dict of point-mass arrays (``masses, positions, velocities, kinds, softenings``) or
+None, the periodic box (3,) (0 along open axes), and optionally a dict about the set-up (the
+star's relaxation); ``build_initial`` always returns the four.
 """
 from __future__ import annotations
 
@@ -29,7 +30,8 @@ def build_initial(scene: Scene):
     builder = _BUILDERS.get(kind)
     if builder is None:
         raise SceneError("initial.kind", f"set-up {kind!r} is not available in this version")
-    return builder(scene)
+    out = builder(scene)
+    return out if len(out) == 4 else (*out, {})
 
 
 def _encounter(scene: Scene):
@@ -137,8 +139,8 @@ def _star(scene: Scene):
     if scene.star.core_mass > 0:
         raise SceneError("star.core_mass", "a point-mass core needs the gas <-> point-mass "
                          "coupling, not available in this version yet")
-    gas, _, _ = build_star(scene, get_units(scene.units.constants))
-    return gas, None, np.zeros(3)
+    gas, profile, info = build_star(scene, get_units(scene.units.constants))
+    return gas, None, np.zeros(3), {"relaxation": info, "profile": profile}
 
 
 def _evrard(scene: Scene):

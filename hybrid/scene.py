@@ -88,8 +88,11 @@ class StarParams:
                                 lo=0.0, lo_open=True)
     relax_tolerance: float = _p(1e-6, "relaxation stops when E_kin/|E_pot| falls below this",
                                 lo=0.0, lo_open=True)
-    relax_damping_tdyn: float = _p(0.3, "velocity damping time during relaxation, in "
+    relax_damping_tdyn: float = _p(0.1, "velocity damping time during relaxation, in "
                                    "dynamical times", lo=0.0, lo_open=True)
+    relax_courant: float = _p(0.6, "Courant factor of the relaxation steps (the damped "
+                              "relaxation need not be time-accurate)", lo=0.0, lo_open=True,
+                              hi=1.0)
     mu: float = _p(0.62, "mean molecular weight when the profile has no composition",
                    lo=0.0, lo_open=True)
     core_mass: float = _p(0.0, "mass of a point-mass stellar core (0: none)", lo=0.0, unit="Msun")

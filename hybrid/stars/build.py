@@ -77,7 +77,8 @@ def _key(scene, profile) -> str:
         "n": st.n_particles, "sph": _asdict(scene.sph or SPHParams()),
         "eos": _asdict(scene.eos or EOSParams()),
         "gravity": _asdict(scene.gravity or GravityParams()),
-        "relax": [st.relax_time_tdyn, st.relax_tolerance, st.relax_damping_tdyn],
+        "relax": [st.relax_time_tdyn, st.relax_tolerance, st.relax_damping_tdyn,
+                  st.relax_courant],
         "units": scene.units.constants, "version": RELAX_VERSION,
     }
     blob = json.dumps(parts, sort_keys=True, default=str).encode()

@@ -5,11 +5,11 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 SCRIPT = r"""
 import json, sys, numpy as np, hybrid
-scene = hybrid.Scene.from_toml(sys.argv[1], ["initial.resolution=24", "run.t_end=0.02",
-                                             "output.diagnostics_dt=0.01"])
+scene = hybrid.Scene.from_toml(sys.argv[1], json.loads(sys.argv[2]))
 sim = hybrid.Simulation(scene).run()
 order = np.argsort(sim.gas.ids)
 print(json.dumps({"pos": sim.gas.pos[order].ravel().tolist(),
@@ -17,16 +17,22 @@ print(json.dumps({"pos": sim.gas.pos[order].ravel().tolist(),
 """
 
 
-def _run(threads, scene):
+def _run(threads, scene, sets):
     env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
-    res = subprocess.run([sys.executable, "-c", SCRIPT, str(scene)], env=env,
+    res = subprocess.run([sys.executable, "-c", SCRIPT, str(scene), json.dumps(sets)], env=env,
                          capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
-def test_sod_one_vs_two_threads(scenes_dir):
-    a, b = _run(1, scenes_dir / "sod.toml"), _run(2, scenes_dir / "sod.toml")
+@pytest.mark.parametrize("name, sets", [
+    ("sod", ["initial.resolution=24", "run.t_end=0.02", "output.diagnostics_dt=0.01"]),
+    # self-gravity (tree + softening grad-h terms) through the start of the collapse
+    ("evrard", ["initial.n_particles=600", "run.t_end=0.1", "output.diagnostics_dt=0.05"]),
+])
+def test_one_vs_two_threads(scenes_dir, name, sets):
+    scene = scenes_dir / f"{name}.toml"
+    a, b = _run(1, scene, sets), _run(2, scene, sets)
     assert a["steps"] == b["steps"]
     for key in ("pos", "u"):
         x, y = np.array(a[key]), np.array(b[key])

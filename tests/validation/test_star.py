@@ -26,9 +26,7 @@ def test_relaxed_star_stays_in_equilibrium(scenes_dir, tmp_path, monkeypatch, so
                                            request):
     monkeypatch.setenv("HYBRID_CACHE", str(tmp_path))
     t_dyn = math.sqrt(3.821**3 / 8.0)
-    # a 5 t_dyn relaxation (E_kin/|E_pot| ~ 1e-5) keeps the test short; the shipped default
-    # is 15 t_dyn or E_kin/|E_pot| < 1e-6
-    sets = ["star.n_particles=1000", "star.relax_time_tdyn=5", f"run.t_end={10 * t_dyn}",
+    sets = ["star.n_particles=1000", f"run.t_end={10 * t_dyn}",
             f"output.diagnostics_dt={t_dyn}"]
     if source == "twin":
         path = request.getfixturevalue("twin_profile")
@@ -36,6 +34,8 @@ def test_relaxed_star_stays_in_equilibrium(scenes_dir, tmp_path, monkeypatch, so
                  "units.constants='starsmasher'"]
     scene = hybrid.Scene.from_toml(scenes_dir / "star.toml", sets)
     sim = hybrid.Simulation(scene)
+    info = sim.star_info
+    assert info["converged"], f"relaxation stopped at E_kin/|E_pot| = {info['ekin_over_epot']}"
     before = _mass_radii(sim.gas, (0.5, 0.9))
     sim.run()
     after = _mass_radii(sim.gas, (0.5, 0.9))
