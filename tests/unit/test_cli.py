@@ -79,6 +79,27 @@ def test_bad_override_exits_2(tmp_path, scenes_dir, override, key):
     _assert_clean_failure(res, key, out)
 
 
+@pytest.mark.parametrize("scene, override, key", [
+    ("star.toml", "gravity.self_gravity=false", "gravity.self_gravity"),
+    ("sedov.toml", "gravity.self_gravity=true", "gravity.self_gravity"),
+    ("star.toml", "star.relax_courant=2", "star.relax_courant"),
+    ("star.toml", "star.mass=9", "star.mass"),  # a polytrope is fine: checked below
+])
+def test_bad_physics_combinations_exit_2(tmp_path, scenes_dir, scene, override, key):
+    if key == "star.mass":
+        # a tabulated profile fixes the mass: the scene must agree with it
+        prof = tmp_path / "p.txt"
+        prof.write_text("0 0 1e17 10 0.7 0.28\n1.99e33 6.96e10 1e3 1e-6 0.7 0.28\n")
+        override = [override, f"star.profile='{prof}'", "star.radius=1.0", "star.n_particles=50"]
+    else:
+        override = [override]
+    out = tmp_path / "run"
+    args = ["run", str(scenes_dir / scene), "--out", str(out)]
+    for o in override:
+        args += ["--set", o]
+    _assert_clean_failure(_run(args, tmp_path), key, out)
+
+
 def test_missing_and_malformed_scene_files(tmp_path):
     out = tmp_path / "run"
     _assert_clean_failure(_run(["run", "nope.toml", "--out", str(out)], tmp_path), "scene",
