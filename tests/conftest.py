@@ -1,4 +1,5 @@
 """Shared fixtures: paths to the shipped scenes and the shared reference data."""
+import os
 from pathlib import Path
 
 import pytest
@@ -6,7 +7,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "data" / "scenes"
 # The thesis's TWIN stellar model lives outside the repository (never committed).
-REFERENCE = ROOT.parent / "shared" / "reference"
+# HYBRID_REFERENCE points elsewhere (a clone outside the project tree).
+REFERENCE = Path(os.environ.get("HYBRID_REFERENCE", ROOT.parent / "shared" / "reference"))
 TWIN_PROFILE = REFERENCE / "m_8_t_5.7.last1.muse_s2mm"
 
 
