@@ -5,6 +5,8 @@ dynamical times and report the issue-4 criteria (mass radii, density error, ener
 """
 import argparse
 import math
+import os
+import tempfile
 import time
 from pathlib import Path
 
@@ -44,40 +46,29 @@ def main():
                  "eos.kind='ideal+radiation'", "units.constants='starsmasher'"]
     scene = hybrid.Scene.from_toml(SCENES / "star.toml", sets)
     units = get_units(scene.units.constants)
-    t0 = time.perf_counter()
-    gas, profile, info = build_star(scene, units, use_cache=False, log=None)
-    wall = time.perf_counter() - t0
-    print(f"relax N = {gas.n} ({profile.source}): {wall:.1f} s wall, {info['steps']} steps, "
-          f"{info['t_relax_tdyn']:.2f} t_dyn, E_kin/|E_pot| = {info['ekin_over_epot']:.2e}")
-    radii, *_ = mass_radii(gas)
-    print(f"  relaxed: r50 = {radii[0]:.4f} (profile {profile.radius_enclosing(0.5):.4f}), "
-          f"r90 = {radii[1]:.4f} (profile {profile.radius_enclosing(0.9):.4f}), "
-          f"RMS density error inside 90% of the mass {density_error(gas, profile):.3f}")
-    if not a.evolve:
-        return
-    import os
-    import tempfile
-
     with tempfile.TemporaryDirectory() as cache:
+        # an empty cache: this relaxes (timed) and stores the star, which the isolated run
+        # below then reads back instead of relaxing again
         os.environ["HYBRID_CACHE"] = cache
-        from hybrid.stars import build
-
-        # hand the relaxed star to the run through the cache instead of relaxing again
-        build_key = build._key(scene, profile)
-        path = build.cache_dir() / f"star_{build_key}.h5"
-        path.parent.mkdir(parents=True)
-        import h5py
-        import json
-
-        with h5py.File(path, "w") as f:
-            for k in ("pos", "vel", "mass", "u", "h", "rho", "mu"):
-                f[k] = getattr(gas, k)
-            f.attrs["info"] = json.dumps(info)
+        t0 = time.perf_counter()
+        gas, profile, info = build_star(scene, units, log=None)
+        wall = time.perf_counter() - t0
+        print(f"relax N = {gas.n} ({profile.source}): {wall:.1f} s wall, {info['steps']} "
+              f"steps, {info['t_relax_tdyn']:.2f} t_dyn, E_kin/|E_pot| = "
+              f"{info['ekin_over_epot']:.2e}")
+        radii, *_ = mass_radii(gas)
+        print(f"  relaxed: r50 = {radii[0]:.4f} (profile {profile.radius_enclosing(0.5):.4f}), "
+              f"r90 = {radii[1]:.4f} (profile {profile.radius_enclosing(0.9):.4f}), "
+              f"RMS density error inside 90% of the mass {density_error(gas, profile):.3f}")
+        if not a.evolve:
+            return
         t_dyn = math.sqrt(scene.star.radius**3 / scene.star.mass)
-        run = scene.with_overrides([f"run.t_end={10 * t_dyn}", f"output.diagnostics_dt={t_dyn}"])
+        run = scene.with_overrides([f"run.t_end={10 * t_dyn}",
+                                    f"output.diagnostics_dt={t_dyn}"])
         t0 = time.perf_counter()
         sim = hybrid.Simulation(run).run()
         wall = time.perf_counter() - t0
+        assert "cached" in sim.star_info, "the run should have read the relaxed star back"
     after, *_ = mass_radii(sim.gas)
     e = sim.diagnostics["e_tot"]
     print(f"evolved 10 t_dyn: {sim.state.steps} steps, {wall:.1f} s; r50, r90 change "

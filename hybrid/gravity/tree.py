@@ -97,14 +97,13 @@ def _add_quad(quad, node, m, x, y, z):
 
 @nb.njit(cache=True)
 def _interaction_lists(leaf, theta, h_leaf, left, right, lo, hi, com, hmax, bmax, far, near,
-                       stack):
+                       stack, box0):
     """Fill far (accepted nodes) and near (leaves to sum directly) for one group; returns
     (n_far, n_near), which may exceed the buffers (the caller grows them and repeats)."""
     nf = 0
     nn = 0
     sp = 1
     stack[0] = 0
-    box0 = np.zeros(3)  # gravity is not periodic
     while sp > 0:
         sp -= 1
         node = stack[sp]
@@ -163,15 +162,16 @@ def _walk(pos, mass, h, kid, theta, quadrupole, leaves, perm, start, end, left, 
         far = np.empty(512, np.int64)
         near = np.empty(256, np.int64)
         stack = np.empty(128, np.int64)
+        box0 = np.zeros(3)  # gravity is not periodic
         for li in range(ch * CHUNK_LEAVES, min(nl, (ch + 1) * CHUNK_LEAVES)):
             leaf = leaves[li]
             nf, nn = _interaction_lists(leaf, theta, hmax[leaf], left, right, lo, hi, com,
-                                        hmax, bmax, far, near, stack)
+                                        hmax, bmax, far, near, stack, box0)
             if nf > far.shape[0] or nn > near.shape[0]:
                 far = np.empty(2 * max(nf, far.shape[0]), np.int64)
                 near = np.empty(2 * max(nn, near.shape[0]), np.int64)
                 nf, nn = _interaction_lists(leaf, theta, hmax[leaf], left, right, lo, hi,
-                                            com, hmax, bmax, far, near, stack)
+                                            com, hmax, bmax, far, near, stack, box0)
             for k in range(start[leaf], end[leaf]):
                 i = perm[k]
                 x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]

@@ -114,8 +114,8 @@ def gather(leaf, reach, symmetric, rmax_node, left, right, lo, hi, box, cand, st
 
 
 def leaf_nodes(tree: Tree) -> np.ndarray:
-    """Indices of the tree's leaves, in tree (spatial) order."""
-    return np.ascontiguousarray(np.nonzero(tree.left < 0)[0], dtype=np.int64)
+    """Indices of the tree's leaves, in tree (spatial) order (computed by build_tree)."""
+    return tree.leaves
 
 
 @nb.njit(cache=True, parallel=True)

@@ -34,6 +34,7 @@ class Tree(NamedTuple):
     lo: np.ndarray
     hi: np.ndarray
     n_nodes: int
+    leaves: np.ndarray  # leaf node indices in tree (spatial) order, found once at build
 
 
 @nb.njit(cache=True)
@@ -131,7 +132,9 @@ def build_tree(pos: np.ndarray, leaf: int = LEAF) -> Tree:
     """Build the k-d tree of positions (N, 3) float64."""
     pos = np.ascontiguousarray(pos, dtype=np.float64)
     perm, start, end, left, right, lo, hi, m = _build(pos, leaf)
-    return Tree(perm, start[:m], end[:m], left[:m], right[:m], lo[:m], hi[:m], int(m))
+    left = left[:m]
+    leaves = np.ascontiguousarray(np.nonzero(left < 0)[0], dtype=np.int64)
+    return Tree(perm, start[:m], end[:m], left, right[:m], lo[:m], hi[:m], int(m), leaves)
 
 
 @nb.njit(cache=True)
