@@ -2,7 +2,7 @@
 
 N = 2000 keeps the suite short (measured max |dE/E| = 3.0e-4 here; the issue's N = 1e4
 figure is in the issue notes). Without the softening grad-h terms (Price & Monaghan 2007)
-the same run drifts by 3e-2.
+the same set-up run to t = 3 drifted by 3.1e-2.
 """
 import numpy as np
 import pytest
