@@ -7,7 +7,8 @@ absent is ``None`` and costs nothing.
 Orbit-only scenes (``star.point_mass = true``) have a single stage, ``nbody.ias15``: the
 point masses are advanced by REBOUND from output time to output time, and IAS15 chooses its
 own steps. Coupled scenes use the operator-split Bridge (Fujii et al. 2007, PASJ 59, 1095):
-kick (dt/2), drift (SPH step for gas, ``integrate`` for point masses), kick (dt/2).
+kick (dt/2), drift (SPH step for gas, ``integrate`` for point masses), kick (dt/2), with the
+gas <-> point-mass coupling on its own substeps inside the step (r-RESPA; ``_kdk``).
 
 Outputs (run directory of DESIGN.md): ``scene.toml`` (resolved), ``diagnostics.csv`` (a row
 per ``output.diagnostics_dt`` and one at the end), ``snapshots/snap_NNNN.h5`` (one at t = 0,
@@ -164,17 +165,19 @@ class Simulation:
             stop = self.scene.run.max_steps if max_steps is None else min(
                 self.scene.run.max_steps, st.steps + max_steps)
             while st.t < t_target and st.steps < stop:
-                dt = self._timestep()
-                if dt < self.scene.run.dt_floor:
-                    self._crash(f"timestep {dt:.3e} fell below run.dt_floor = "
+                dt, dt_sub = st.dt_next, st.dt_sub_next
+                if dt_sub < self.scene.run.dt_floor:
+                    self._crash(f"timestep {dt_sub:.3e} fell below run.dt_floor = "
                                 f"{self.scene.run.dt_floor:g}")
                 # land exactly on the output time: split what is left into equal steps no
                 # longer than the stable one (never stretch a step past its limit)
                 n_left = math.ceil((t_target - st.t) / dt * (1 - 1e-12))
                 dt = (t_target - st.t) / max(n_left, 1)
                 t_new = t_target if n_left <= 1 else st.t + dt
-                self._kdk(dt, t_new)
+                n_sub = max(1, math.ceil(dt / dt_sub * (1 - 1e-12)))
+                self._kdk(dt, t_new, n_sub)
                 st.dt = dt
+                st.n_sub = n_sub
                 st.steps += 1
                 st.t = t_new
             return
@@ -186,64 +189,154 @@ class Simulation:
             self.state.dt = self.points.dt_last
             self.state.t = t_target
 
-    def _timestep(self) -> float:
-        """The global step: the SPH limits and, with point masses, the proximity limits
-        (r / v and sqrt(r / a) to every point mass; StarSmasher's dt5, dt6), all scaled by
-        sph.courant, the proximity limits also by bh.proximity_factor."""
-        gas = self.state.gas
-        dt = self.hydro.timestep(gas)
-        if self.coupling is not None:
+    def _split(self) -> None:
+        """Choose the next step, its substep and the fast particles, and split the forces.
+
+        Called right after a full force evaluation (gas.acc, gas.du hold all the hydro and
+        self-gravity). Each particle's limit d_i is the smallest of its SPH limits (Courant,
+        force with the point masses' pull included, du/dt; hydro.particle_timesteps) and,
+        with point masses, its proximity limits (r / v, sqrt(r / a) to each; StarSmasher's
+        dt5, dt6) x sph.courant x bh.proximity_factor. With bh.subcycle, the step is the
+        (k+1)-th smallest d_i, k = floor(bh.subcycle_fraction N), when that is at least twice
+        the smallest: the k or fewer particles below it are 'fast'; their hydro pairs (both
+        sides) move from gas.acc, gas.du into gas.acc_fast, gas.du_fast and take the
+        substep, the smallest d_i, with the coupling. Otherwise (and without bh.subcycle or
+        point masses) the step is the smallest d_i and nothing is fast: a star far from any
+        point mass runs exactly as with one global step."""
+        gas, st = self.state.gas, self.state
+        if self.coupling is None:
+            d = self.hydro.particle_timesteps(gas)
+        else:
             pts = self.points
+            d = self.hydro.particle_timesteps(gas, gas.acc + gas.acc_pm)
+            prox = self.coupling.timesteps(gas, pts.positions(), pts.velocities(),
+                                           pts.masses(), pts.softenings)
             # gas orbiting inside the softening of a point mass has omega dt = C f: KDK's
             # energy error there scales as (C f)^2 and the well is deep, so f < 1
-            limit = self.coupling.timestep(gas, pts.positions(), pts.velocities(),
-                                           pts.masses(), pts.softenings)
-            dt = min(dt, self.hydro.p.courant * self.scene.proximity_factor * limit)
-        return dt
+            np.minimum(d, self.hydro.p.courant * self.scene.proximity_factor * prox, out=d)
+        k = int(self.scene.subcycle_fraction * gas.n) if (
+            self.coupling is not None and self.scene.subcycle) else 0
+        d_min = float(d.min())
+        d_k = float(np.partition(d, k)[k]) if k > 0 else d_min
+        if d_k < 2.0 * d_min:
+            # splitting would not even double the step: one global step, nothing fast
+            st.dt_next = st.dt_sub_next = d_min
+            gas.fast[:] = False
+        else:
+            st.dt_next, st.dt_sub_next = d_k, d_min
+            gas.fast[:] = d < d_k
+        gas.acc_fast[:] = 0.0
+        gas.du_fast[:] = 0.0
+        if gas.fast.any():
+            self.hydro.subset(gas, np.flatnonzero(gas.fast), gas.acc_fast, gas.du_fast,
+                              update=False)
+            gas.acc -= gas.acc_fast
+            gas.du -= gas.du_fast
+
+    def _timestep(self) -> tuple[float, float]:
+        """(step, substep) for the next step, as chosen by _split."""
+        return self.state.dt_next, self.state.dt_sub_next
 
     def _forces(self) -> None:
-        """All accelerations and heating rates at the current positions."""
+        """All accelerations and heating rates at the current positions, split."""
+        self._slow_forces()
+        self._fast_forces()
+        self._split()
+
+    def _slow_forces(self) -> None:
+        """Hydro and self-gravity (all pairs): gas.acc, gas.du (and rho, h, P, ...)."""
         gas = self.state.gas
         self.hydro.compute(gas)
         if self.gravity is not None:
             self.gravity.compute(gas, self.hydro.tree)
+
+    def _fast_forces(self) -> None:
+        """Gas <-> point-mass gravity: gas.acc_pm and the gas's pull on the point masses."""
         if self.coupling is not None:
             pts = self.points
-            self.coupling.compute(gas, pts.positions(), pts.masses(), pts.softenings)
+            self.coupling.compute(self.state.gas, pts.positions(), pts.masses(),
+                                  pts.softenings)
 
-    def _kick_points(self, half: float) -> None:
-        """Hand the gas's pull on the point masses to REBOUND as a velocity kick."""
+    def _kick_fast(self, half: float, members) -> None:
+        """Kick the gas with the point masses' pull and the fast pairs' forces, and hand the
+        gas's pull on the point masses to REBOUND as a velocity kick."""
         if self.coupling is not None:
+            gas = self.state.gas
+            gas.vel += half * gas.acc_pm
+            if members.size:
+                gas.vel += half * gas.acc_fast
+                gas.u += half * gas.du_fast
             self.points.kick(half * self.coupling.pm_acc)
 
-    def _kdk(self, dt: float, t_new: float) -> None:
-        """One Bridge step (Fujii et al. 2007): kick (dt/2) the gas with all its forces and
-        the point masses with the gas's pull; drift the gas and let IAS15 carry the point
-        masses under their mutual gravity to t_new; kick (dt/2) with the new forces. The
-        kicks and the drift are each symmetric in time, so the split is second order (the
-        gas alone is the KDK leapfrog of Springel 2005 sec. 4)."""
+    def _kdk(self, dt: float, t_new: float, n_sub: int = 1) -> None:
+        """One Bridge step (Fujii et al. 2007) with the coupling and the fast particles'
+        hydro pairs subcycled (r-RESPA, Tuckerman, Berne & Martyna 1992, J. Chem. Phys. 97,
+        1990; the split is made in _split):
+
+            kick (dt/2) the gas with the slow forces (hydro pairs with no fast particle,
+                self-gravity),
+            n_sub times: kick (dt/2n) with the fast forces (gas <-> point masses, the fast
+                particles' hydro pairs), drift the gas and let IAS15 carry the point masses
+                under their own gravity (dt/n), bring the fast particles' density up to date
+                and kick (dt/2n) with the new fast forces,
+            kick (dt/2) with the new slow forces.
+
+        Each level is a symmetric kick-drift-kick, so the scheme is second order; every
+        force in it is a sum of equal and opposite pair forces, so momentum is conserved to
+        round-off. Gas orbiting deep in a point mass's softening needs steps far shorter
+        than the rest: only the coupling and that gas's pairs pay for them. n_sub = 1 is
+        the plain Bridge (the gas alone: the KDK leapfrog of Springel 2005 sec. 4)."""
         gas = self.state.gas
         self.hydro.sort_particles(gas)
+        members = np.flatnonzero(gas.fast)
         half = 0.5 * dt
         gas.vel += half * gas.acc
         gas.u += half * gas.du
-        self._kick_points(half)
-        gas.pos += dt * gas.vel
-        self.hydro.wrap(gas.pos)
-        if self.points is not None:
-            # a trial step above the coupling step: one IAS15 step per drift when the point
-            # masses allow it (exact_finish_time shortens it to land on t_new)
-            self.points.set_step_hint(2.0 * dt)
-            self.points.integrate(t_new)
-        # forces need v and u at the end of the step: predict them with the old derivatives
+        t0, h = self.state.t, dt / n_sub
+        for k in range(n_sub):
+            self._kick_fast(0.5 * h, members)
+            gas.pos += h * gas.vel
+            self.hydro.wrap(gas.pos)
+            if self.points is not None:
+                t_k = t_new if k == n_sub - 1 else t0 + (k + 1) * h
+                # a trial step above the substep: one IAS15 step per drift when the point
+                # masses allow it (exact_finish_time shortens it to land on t_k)
+                self.points.set_step_hint(2.0 * h)
+                self.points.integrate(t_k)
+            self._fast_forces()
+            if members.size:
+                # The fast pairs need v and u at the end of the substep. The slow kicks are
+                # impulses at the ends of the step, so the state carries half of the slow
+                # change in advance: predict with the slow derivatives spread over the step
+                # (at t0 + dt this is the state the closing slow forces see); without this
+                # the fast pairs see relative velocities off by ~dt/2 times the slow force,
+                # which is large wherever the split cuts a balanced pressure gradient.
+                v_k, u_k = gas.vel.copy(), gas.u.copy()
+                lag = (k + 1) * h - half
+                gas.vel += 0.5 * h * (gas.acc_pm + gas.acc_fast) + lag * gas.acc
+                gas.u += 0.5 * h * gas.du_fast + lag * gas.du
+                np.maximum(gas.u, 0.0, out=gas.u)
+                self.hydro.subset(gas, members, gas.acc_fast, gas.du_fast)
+                gas.vel[:], gas.u[:] = v_k, u_k
+            self._kick_fast(0.5 * h, members)
+        # the slow forces need v and u at the end of the step: predict them with the old
+        # derivatives
         v_half, u_half = gas.vel.copy(), gas.u.copy()
         gas.vel += half * gas.acc
         gas.u += half * gas.du
         np.maximum(gas.u, 0.0, out=gas.u)
-        self._forces()
-        gas.vel[:] = v_half + half * gas.acc
-        gas.u[:] = u_half + half * gas.du
-        self._kick_points(half)
+        self._slow_forces()
+        acc_close, du_close = gas.acc, gas.du
+        if members.size:
+            # the slow part of this step's split, at the same state
+            fast_acc, fast_du = np.empty_like(gas.acc), np.empty_like(gas.du)
+            self.hydro.subset(gas, members, fast_acc, fast_du, update=False)
+            acc_close, du_close = gas.acc - fast_acc, gas.du - fast_du
+        else:
+            acc_close, du_close = gas.acc.copy(), gas.du.copy()
+        self._split()  # the next step's split, at the same state
+        gas.vel[:] = v_half + half * acc_close
+        gas.u[:] = u_half + half * du_close
         if np.any(gas.u < 0.0):
             self._crash("negative internal energy (step too long for du/dt)")
 
@@ -311,7 +404,7 @@ class Simulation:
         """The diagnostics row for the current state (code units)."""
         st = self.state
         row = {c: 0.0 for c in COLUMNS}
-        row.update(t=st.t, dt=st.dt, steps=st.steps, e_fb_cum=st.e_fb_cum)
+        row.update(t=st.t, dt=st.dt, n_sub=st.n_sub, steps=st.steps, e_fb_cum=st.e_fb_cum)
         p = np.zeros(3)
         lz = 0.0
         e_kin = e_pot = 0.0

@@ -107,6 +107,13 @@ class BHParams:
     proximity_factor: float = _p(0.25, "the proximity limits on the step (r / v and "
                                  "sqrt(r / a) to each point mass) are sph.courant times this",
                                  lo=0.0, lo_open=True, hi=1.0)
+    subcycle: bool = _p(True, "give the gas <-> point-mass forces their own shorter substeps "
+                        "inside the SPH step (r-RESPA, Tuckerman et al. 1992), set by the "
+                        "proximity limits; false: one global step for everything")
+    subcycle_fraction: float = _p(0.05, "with bh.subcycle, the largest fraction of the gas "
+                                  "whose hydro pairs also take the substeps (the particles "
+                                  "with the shortest steps, near the point masses)", lo=0.0,
+                                  hi=1.0)
 
 
 @dataclass
@@ -346,6 +353,17 @@ class Scene:
         return self.bh.proximity_factor if self.bh is not None else 1.0
 
     @property
+    def subcycle(self) -> bool:
+        """Whether the point-mass coupling runs on its own substeps (bh.subcycle; on when there
+        is no [bh], e.g. a star with only its core)."""
+        return (self.bh or BHParams()).subcycle
+
+    @property
+    def subcycle_fraction(self) -> float:
+        """bh.subcycle_fraction (its default when there is no [bh])."""
+        return (self.bh or BHParams()).subcycle_fraction
+
+    @property
     def point_mass_kinds(self) -> tuple[str, ...]:
         """Kinds of REBOUND point masses the scene creates, in creation order."""
         kinds = []
@@ -397,7 +415,11 @@ class Scene:
             if self.point_mass_kinds:
                 out.append(Stage("gravity.point_mass", "coupling",
                                  "softened gas <-> point-mass forces, Bridge kicks "
-                                 "(Fujii et al. 2007)"))
+                                 "(Fujii et al. 2007)"
+                                 + (f"; they and the hydro pairs of the fastest "
+                                    f"{self.subcycle_fraction:g} of the gas take substeps "
+                                    "(r-RESPA, Tuckerman et al. 1992)" if self.subcycle
+                                    else "")))
             if (self.bh is not None and self.accretion is not None
                     and self.accretion.model != "none"):
                 out.append(Stage(f"bh.accretion.{self.accretion.model}", "bh",
@@ -406,7 +428,10 @@ class Scene:
             if self.point_mass_kinds:
                 f = self.proximity_factor
                 limits += (f" + point-mass proximity r/v, sqrt(r/a) x {f:g} "
-                           "(StarSmasher dt5, dt6)")
+                           "(StarSmasher dt5, dt6)"
+                           + ("; per particle: the step leaves out the fastest "
+                              f"{self.subcycle_fraction:g}, the substep is their smallest"
+                              if self.subcycle else ""))
             out.append(Stage("sph.timestep", "timestep", limits))
         if self.point_mass_kinds:
             out.append(Stage("nbody.ias15", "nbody",

@@ -30,8 +30,16 @@ class GasState:
     rho: np.ndarray = None
     mu: np.ndarray = None          # mean molecular weight per particle
     ids: np.ndarray = None
-    acc: np.ndarray = None         # total acceleration (hydro + gravity)
-    du: np.ndarray = None          # du/dt from SPH (adiabatic + viscous)
+    # The Bridge's split (hybrid.driver): total acceleration = acc + acc_fast + acc_pm and
+    # total SPH du/dt = du + du_fast. acc_fast, du_fast: the hydro pairs of the particles
+    # flagged ``fast`` (near a point mass), which take the coupling substeps with acc_pm;
+    # acc, du: the other pairs and the self-gravity, on the SPH step.
+    acc: np.ndarray = None
+    acc_fast: np.ndarray = None
+    acc_pm: np.ndarray = None      # pull of the point masses
+    du: np.ndarray = None
+    du_fast: np.ndarray = None
+    fast: np.ndarray = None        # bool (N,)
     du_fb: np.ndarray = None       # du/dt from BH feedback
     pot: np.ndarray = None         # gravitational potential per unit mass (gas + point masses)
     omega: np.ndarray = None       # grad-h correction Omega_i (Springel & Hernquist 2002)
@@ -52,12 +60,17 @@ class GasState:
         self.mass = f64(np.broadcast_to(self.mass, (n,)))
         self.u = f64(np.broadcast_to(self.u, (n,)))
         self.h = f64(np.broadcast_to(self.h, (n,)))
-        for name in ("rho", "du", "du_fb", "pot", "omega", "pressure", "cs", "divv", "curlv",
+        for name in ("rho", "du", "du_fast", "du_fb", "pot", "omega", "pressure", "cs", "divv", "curlv",
                      "zeta"):
             a = getattr(self, name)
             setattr(self, name, np.zeros(n) if a is None else f64(np.broadcast_to(a, (n,))))
         self.mu = np.full(n, 0.62) if self.mu is None else f64(np.broadcast_to(self.mu, (n,)))
         self.acc = np.zeros((n, 3)) if self.acc is None else f64(self.acc).reshape(n, 3)
+        for name in ("acc_pm", "acc_fast"):
+            a = getattr(self, name)
+            setattr(self, name, np.zeros((n, 3)) if a is None else f64(a).reshape(n, 3))
+        self.fast = (np.zeros(n, np.bool_) if self.fast is None
+                     else np.array(np.broadcast_to(self.fast, (n,)), np.bool_))
         self.ids = (np.arange(1, n + 1, dtype=np.int64) if self.ids is None
                     else np.ascontiguousarray(self.ids, dtype=np.int64))
 
@@ -66,7 +79,8 @@ class GasState:
         return self.pos.shape[0]
 
     # Arrays a restart needs; the rest are recomputed from these by one force evaluation.
-    RESTART = ("pos", "vel", "mass", "u", "h", "mu", "ids", "acc", "du", "du_fb", "rho")
+    RESTART = ("pos", "vel", "mass", "u", "h", "mu", "ids", "acc", "acc_fast", "acc_pm", "du",
+               "du_fast", "fast", "du_fb", "rho")
 
     def reorder(self, order: np.ndarray) -> None:
         """Permute every per-particle array by ``order`` (IDs travel with the particles)."""
@@ -88,6 +102,9 @@ class RunState:
     t: float = 0.0
     steps: int = 0
     dt: float = 0.0
+    n_sub: int = 1                 # coupling substeps in the last step (hybrid.driver)
+    dt_next: float = 0.0           # the next step and substep, chosen at the end of the last
+    dt_sub_next: float = 0.0       # step with the split (hybrid.driver)
     e_fb_cum: float = 0.0          # cumulative feedback energy injected [E_unit]
     n_snapshot: int = 0            # index of the next snapshot file
     next_snapshot: float = 0.0

@@ -25,7 +25,7 @@ import numpy as np
 
 from hybrid.gravity.softening import force_factor, potential_factor
 
-__all__ = ["point_mass_forces", "point_mass_timestep", "CHUNK"]
+__all__ = ["point_mass_forces", "point_mass_timestep", "point_mass_timesteps", "CHUNK"]
 
 CHUNK = 512
 
@@ -101,40 +101,43 @@ def point_mass_forces(pos, mass, pm_pos, pm_mass, pm_soft, kid, acc):
 
 
 @nb.njit(cache=True, parallel=True)
-def _timestep(pos, vel, pm_pos, pm_vel, pm_mass, pm_soft, kid, part):
-    n = pos.shape[0]
+def _timesteps(pos, vel, pm_pos, pm_vel, pm_mass, pm_soft, kid, out):
     npm = pm_pos.shape[0]
-    for c in nb.prange(part.shape[0]):
+    for i in nb.prange(pos.shape[0]):
         best = np.inf
-        for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
-            for k in range(npm):
-                _, _, _, r = _separation(pos, i, pm_pos, k)
-                eps = pm_soft[k]
-                # inside the softening the field varies on the scale eps, not r
-                r_eff = max(r, eps)
-                if r_eff <= 0.0:
-                    continue
-                vx = vel[i, 0] - pm_vel[k, 0]
-                vy = vel[i, 1] - pm_vel[k, 1]
-                vz = vel[i, 2] - pm_vel[k, 2]
-                v = math.sqrt(vx * vx + vy * vy + vz * vz)
-                if v > 0.0:
-                    best = min(best, r_eff / v)
-                f = force_factor(r_eff, eps, kid) if eps > 0.0 else 1.0 / (r_eff * r_eff * r_eff)
-                a = pm_mass[k] * f * r_eff
-                if a > 0.0:
-                    best = min(best, math.sqrt(r_eff / a))
-        part[c] = best
+        for k in range(npm):
+            _, _, _, r = _separation(pos, i, pm_pos, k)
+            eps = pm_soft[k]
+            # inside the softening the field varies on the scale eps, not r
+            r_eff = max(r, eps)
+            if r_eff <= 0.0:
+                continue
+            vx = vel[i, 0] - pm_vel[k, 0]
+            vy = vel[i, 1] - pm_vel[k, 1]
+            vz = vel[i, 2] - pm_vel[k, 2]
+            v = math.sqrt(vx * vx + vy * vy + vz * vz)
+            if v > 0.0:
+                best = min(best, r_eff / v)
+            f = force_factor(r_eff, eps, kid) if eps > 0.0 else 1.0 / (r_eff * r_eff * r_eff)
+            a = pm_mass[k] * f * r_eff
+            if a > 0.0:
+                best = min(best, math.sqrt(r_eff / a))
+        out[i] = best
+
+
+def point_mass_timesteps(pos, vel, pm_pos, pm_vel, pm_mass, pm_soft, kid) -> np.ndarray:
+    """Proximity limits per gas particle (StarSmasher's dt5 and dt6): the smallest over the
+    point masses k of r_ik / |v_ik| and sqrt(r_ik / a_ik), a_ik = G M_k / r_ik^2 softened,
+    with r_ik no smaller than eps_k. Multiply by the Courant factor."""
+    out = np.empty(pos.shape[0])
+    _timesteps(pos, vel, np.ascontiguousarray(pm_pos, np.float64),
+               np.ascontiguousarray(pm_vel, np.float64),
+               np.ascontiguousarray(pm_mass, np.float64),
+               np.ascontiguousarray(pm_soft, np.float64), int(kid), out)
+    return out
 
 
 def point_mass_timestep(pos, vel, pm_pos, pm_vel, pm_mass, pm_soft, kid) -> float:
-    """Proximity limit on the step (StarSmasher's dt5 and dt6): the smallest over gas i and
-    point masses k of r_ik / |v_ik| and sqrt(r_ik / a_ik), a_ik = G M_k / r_ik^2 softened,
-    with r_ik no smaller than eps_k. Multiply by the Courant factor."""
-    n = pos.shape[0]
-    part = np.empty(max(1, (n + CHUNK - 1) // CHUNK))
-    _timestep(pos, vel, np.ascontiguousarray(pm_pos, np.float64),
-              np.ascontiguousarray(pm_vel, np.float64),
-              np.ascontiguousarray(pm_mass, np.float64),
-              np.ascontiguousarray(pm_soft, np.float64), int(kid), part)
-    return float(part.min())
+    """The smallest of point_mass_timesteps (inf without gas)."""
+    dt = point_mass_timesteps(pos, vel, pm_pos, pm_vel, pm_mass, pm_soft, kid)
+    return float(dt.min()) if dt.size else math.inf

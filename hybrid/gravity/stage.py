@@ -44,10 +44,11 @@ class SelfGravity:
 class PointMassCoupling:
     """Gas <-> point-mass gravity (the Bridge's coupling kicks; hybrid.gravity.point_mass).
 
-    ``compute(gas, pm_pos, pm_mass, pm_soft)`` adds the point masses' pull to gas.acc and keeps
-    ``pm_acc`` (the gas's pull on each point mass, to be handed to REBOUND as kicks),
-    ``pot`` (the point masses' potential at each gas particle) and ``energy`` (the coupling
-    energy sum_i m_i pot_i) for the same positions.
+    ``compute(gas, pm_pos, pm_mass, pm_soft)`` puts the point masses' pull in gas.acc_pm (the
+    Bridge's fast force, kept apart from the hydro and self-gravity in gas.acc so the driver
+    can give it its own substeps) and keeps ``pm_acc`` (the gas's pull on each point mass, to
+    be handed to REBOUND as kicks), ``pot`` (the point masses' potential at each gas particle)
+    and ``energy`` (the coupling energy sum_i m_i pot_i) for the same positions.
     """
 
     def __init__(self, kid: int):
@@ -59,11 +60,17 @@ class PointMassCoupling:
     def compute(self, gas, pm_pos, pm_mass, pm_soft) -> None:
         from hybrid.gravity.point_mass import point_mass_forces
 
+        gas.acc_pm[:] = 0.0
         self.pm_acc, self.pot, self.energy = point_mass_forces(
-            gas.pos, gas.mass, pm_pos, pm_mass, pm_soft, self.kid, gas.acc)
+            gas.pos, gas.mass, pm_pos, pm_mass, pm_soft, self.kid, gas.acc_pm)
 
     def timestep(self, gas, pm_pos, pm_vel, pm_mass, pm_soft) -> float:
         """The proximity limit (before the Courant factor)."""
-        from hybrid.gravity.point_mass import point_mass_timestep
+        return float(self.timesteps(gas, pm_pos, pm_vel, pm_mass, pm_soft).min())
 
-        return point_mass_timestep(gas.pos, gas.vel, pm_pos, pm_vel, pm_mass, pm_soft, self.kid)
+    def timesteps(self, gas, pm_pos, pm_vel, pm_mass, pm_soft) -> np.ndarray:
+        """The proximity limit of each gas particle (before the Courant factor)."""
+        from hybrid.gravity.point_mass import point_mass_timesteps
+
+        return point_mass_timesteps(gas.pos, gas.vel, pm_pos, pm_vel, pm_mass, pm_soft,
+                                    self.kid)

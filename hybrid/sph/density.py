@@ -207,21 +207,29 @@ def h_from_density(mass, rho, n_ngb):
 
 
 def compute_density(pos, mass, h, *, kid, n_ngb, hfloor=0.0, hceiling=math.inf, box=None,
-                    tree=None, vel=None, zeta=None, max_rounds=12):
+                    tree=None, vel=None, zeta=None, max_rounds=12, active=None, out=None):
     """Update h in place and return (rho, omega, divv, curlv, tree).
 
     pos (N, 3); mass, h (N,); vel (N, 3) or None (then div v = curl v = 0); zeta (N,) or
     None: when given, filled with the softening grad-h terms of self-gravity. The first round
     searches 1.1 x the current kernel radius (h changes by a few per cent per step); particles
     whose h grows beyond their reach are redone alone with a 1.6x longer one.
+
+    ``active`` (bool (N,)) limits the pass to those particles (their neighbours are all
+    particles, at their current positions); ``out`` = (rho, omega, divv, curlv) arrays to
+    update in place at the active particles (the others keep their values). ``tree`` may be
+    a refitted one (hybrid.sph.tree.refit_tree).
     """
     box = np.zeros(3) if box is None else np.asarray(box, np.float64)
     tree = build_tree(pos) if tree is None else tree
     vel = np.zeros_like(pos) if vel is None else vel
     n = pos.shape[0]
-    rho, omega = np.zeros(n), np.ones(n)
-    divv, curlv = np.zeros(n), np.zeros(n)
-    pending = np.ones(n, np.bool_)
+    if out is None:
+        rho, omega = np.zeros(n), np.ones(n)
+        divv, curlv = np.zeros(n), np.zeros(n)
+    else:
+        rho, omega, divv, curlv = out
+    pending = np.ones(n, np.bool_) if active is None else np.array(active, np.bool_)
     h_cap = hceiling if math.isfinite(hceiling) else np.inf
     search = np.minimum(2.0 * h * _MARGIN, 2.0 * h_cap * (1 + 1e-9))
     leaves = leaf_nodes(tree)

@@ -33,7 +33,7 @@ from hybrid.sph.neighbours import (CHUNK_LEAVES, gather, leaf_nodes, periodic_de
                                    point_node_dist2)
 from hybrid.sph.tree import node_hmax
 
-__all__ = ["hydro_forces", "VISCOSITY_IDS"]
+__all__ = ["hydro_forces", "hydro_subset_forces", "VISCOSITY_IDS"]
 
 VISCOSITY_IDS = {"standard": 0, "signal": 1}
 
@@ -60,6 +60,7 @@ def _forces(pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs, use_zeta, leaves,
             visc, acc, du, vsig):
     nl = leaves.shape[0]
     n_chunks = (nl + CHUNK_LEAVES - 1) // CHUNK_LEAVES
+    no_set = np.zeros(1, np.bool_)
     for ch in nb.prange(n_chunks):
         cand = np.empty(256, np.int64)
         stack = np.empty(128, np.int64)
@@ -73,22 +74,67 @@ def _forces(pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs, use_zeta, leaves,
             for k in range(start[leaf], end[leaf]):
                 _particle_forces(perm[k], cand, nc, rmax_node, perm, start, end, lo, hi, pos,
                                  vel, mass, h, rho, pr, fbal, zt, inv_h, cs, use_zeta, box,
-                                 kid, alpha, beta, balsara, visc, acc, du, vsig)
+                                 kid, alpha, beta, balsara, visc, acc, du, vsig, no_set)
+
+
+@nb.njit(cache=True, inline="always")
+def _pair(i, j, dx, dy, dz, r2, h_i, inv_hi, inv_hi4, vel, h, rho, pr, fbal, zt, inv_h, cs,
+          use_zeta, kid, alpha, beta, balsara, visc):
+    """The terms of pair (i, j), r_ij^2 = r2 > 0 inside 2 max(h_i, h_j): the bracket of the
+    momentum equation (b_p: pressure and viscosity; b_z: softening grad-h), the kernel
+    gradients g_i, g_j (grad_i W(h) = g r_ij), Pi_ij, gbar, v_ij . r_ij and the pair signal
+    speed. b_p, b_z, Pi_ij and gbar are symmetric in i and j: the force on j is the same
+    bracket times m_i, with r_ji = -r_ij."""
+    vx = vel[i, 0] - vel[j, 0]
+    vy = vel[i, 1] - vel[j, 1]
+    vz = vel[i, 2] - vel[j, 2]
+    r = math.sqrt(r2)
+    inv_r = 1.0 / r
+    # grad_i W(h) = dW/dr / r * r_ij with dW/dr = w'(r / H) / H^4, H = 2h
+    gi = dw_unit(r * inv_hi, kid) * inv_hi4 * inv_r
+    inv_hj = inv_h[j]
+    gj = dw_unit(r * inv_hj, kid) * (inv_hj * inv_hj) * (inv_hj * inv_hj) * inv_r
+    vdotr = vx * dx + vy * dy + vz * dz
+    pi_ij = 0.0
+    if vdotr < 0.0:
+        w = vdotr * inv_r
+        cbar = 0.5 * (cs[i] + cs[j])
+        rhobar = 0.5 * (rho[i] + rho[j])
+        fbar = 1.0
+        if balsara:
+            fbar = 0.5 * (fbal[i] + fbal[j])
+        if visc == 0:
+            hbar = 0.5 * (h_i + h[j])
+            mu = hbar * vdotr / (r2 + 0.01 * hbar * hbar)
+            pi_ij = fbar * (-alpha * cbar * mu + beta * mu * mu) / rhobar
+        else:
+            vs = cs[i] + cs[j] - beta * w
+            pi_ij = -fbar * 0.5 * alpha * vs * w / rhobar
+        vs_pair = cs[i] + cs[j] - 3.0 * w
+    else:
+        vs_pair = cs[i] + cs[j]
+    gbar = 0.5 * (gi + gj)
+    b_p = pr[i] * gi + pr[j] * gj + pi_ij * gbar
+    # softening grad-h terms (Price & Monaghan 2007 eq. 25), G = 1
+    b_z = zt[i] * gi + zt[j] * gj if use_zeta else 0.0
+    return b_p, b_z, gi, gj, pi_ij, gbar, vdotr, vs_pair
 
 
 @nb.njit(cache=True, inline="always")
 def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel, mass, h, rho,
                      pr, fbal, zt, inv_h, cs, use_zeta, box, kid, alpha, beta, balsara, visc,
-                     acc, du, vsig):
+                     acc, du, vsig, in_set):
     """Sum the pair terms of particle i over the particles of the candidate nodes with
-    r_ij < 2 max(h_i, h_j)."""
+    r_ij < 2 max(h_i, h_j) into acc[i], du[i], vsig[i]. With ``scatter``, each j outside
+    the set (in_set[j] false) also receives its side of the pair (m_i times the bracket, and
+    its du term) in acc[j], du[j]: the pair forces of a subset of particles, equal and
+    opposite to the bit (serial callers only)."""
+    scatter = in_set.shape[0] > 1
     h_i = h[i]
     inv_hi = inv_h[i]
     inv_hi4 = (inv_hi * inv_hi) * (inv_hi * inv_hi)
     xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
     pri = pr[i]
-    zeta_i = zt[i]
-    fi = fbal[i]
     ax = ay = az = 0.0
     dui = 0.0
     dvisc = 0.0
@@ -104,56 +150,69 @@ def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel,
             dy = periodic_delta(yi - pos[j, 1], box[1])
             dz = periodic_delta(zi - pos[j, 2], box[2])
             r2 = dx * dx + dy * dy + dz * dz
-            hj = h[j]
-            reach = 2.0 * max(h_i, hj)
+            reach = 2.0 * max(h_i, h[j])
             if r2 >= reach * reach or r2 == 0.0:
                 continue  # (r2 == 0 is i itself) rejected before any velocity load
-            vx = vel[i, 0] - vel[j, 0]
-            vy = vel[i, 1] - vel[j, 1]
-            vz = vel[i, 2] - vel[j, 2]
-            r = math.sqrt(r2)
-            inv_r = 1.0 / r
-            # grad_i W(h) = dW/dr / r * r_ij with dW/dr = w'(r / H) / H^4, H = 2h
-            gi = dw_unit(r * inv_hi, kid) * inv_hi4 * inv_r
-            inv_hj = inv_h[j]
-            gj = dw_unit(r * inv_hj, kid) * (inv_hj * inv_hj) * (inv_hj * inv_hj) * inv_r
-            prj = pr[j]
-            vdotr = vx * dx + vy * dy + vz * dz
-            pi_ij = 0.0
-            if vdotr < 0.0:
-                w = vdotr * inv_r
-                cbar = 0.5 * (cs[i] + cs[j])
-                rhobar = 0.5 * (rho[i] + rho[j])
-                fbar = 1.0
-                if balsara:
-                    fbar = 0.5 * (fi + fbal[j])
-                if visc == 0:
-                    hbar = 0.5 * (h_i + hj)
-                    mu = hbar * vdotr / (r2 + 0.01 * hbar * hbar)
-                    pi_ij = fbar * (-alpha * cbar * mu + beta * mu * mu) / rhobar
-                else:
-                    vs = cs[i] + cs[j] - beta * w
-                    pi_ij = -fbar * 0.5 * alpha * vs * w / rhobar
-                vs_pair = cs[i] + cs[j] - 3.0 * w
-            else:
-                vs_pair = cs[i] + cs[j]
+            b_p, b_z, gi, gj, pi_ij, gbar, vdotr, vs_pair = _pair(
+                i, j, dx, dy, dz, r2, h_i, inv_hi, inv_hi4, vel, h, rho, pr, fbal, zt, inv_h,
+                cs, use_zeta, kid, alpha, beta, balsara, visc)
             if vs_pair > vmax:
                 vmax = vs_pair
-            gbar = 0.5 * (gi + gj)
-            coef = mass[j] * (pri * gi + prj * gj + pi_ij * gbar)
+            coef = mass[j] * b_p
             if use_zeta:
-                # softening grad-h terms (Price & Monaghan 2007 eq. 25), G = 1
-                coef += mass[j] * (zeta_i * gi + zt[j] * gj)
+                coef += mass[j] * b_z
             ax -= coef * dx
             ay -= coef * dy
             az -= coef * dz
             dui += mass[j] * gi * vdotr
             dvisc += mass[j] * pi_ij * gbar * vdotr
-    acc[i, 0] = ax
-    acc[i, 1] = ay
-    acc[i, 2] = az
-    du[i] = pri * dui + 0.5 * dvisc
-    vsig[i] = vmax
+            if scatter and not in_set[j]:
+                cj = mass[i] * (b_p + b_z)
+                acc[j, 0] += cj * dx
+                acc[j, 1] += cj * dy
+                acc[j, 2] += cj * dz
+                du[j] += mass[i] * (pr[j] * gj + 0.5 * pi_ij * gbar) * vdotr
+                if vs_pair > vsig[j]:
+                    vsig[j] = vs_pair
+    if scatter:
+        acc[i, 0] += ax
+        acc[i, 1] += ay
+        acc[i, 2] += az
+        du[i] += pri * dui + 0.5 * dvisc
+        vsig[i] = max(vsig[i], vmax)
+    else:
+        acc[i, 0] = ax
+        acc[i, 1] = ay
+        acc[i, 2] = az
+        du[i] = pri * dui + 0.5 * dvisc
+        vsig[i] = vmax
+
+
+@nb.njit(cache=True)
+def _subset_forces(members, in_set, leaf_of, pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs,
+                   use_zeta, rmax_node, perm, start, end, left, right, lo, hi, box, kid, alpha,
+                   beta, balsara, visc, acc, du, vsig):
+    """Every pair with at least one particle in the set, both sides (serial: each pair
+    writes to two particles; the order is that of ``members``, so the sums do not depend
+    on the thread count)."""
+    cand = np.empty(256, np.int64)
+    stack = np.empty(128, np.int64)
+    for q in range(members.shape[0]):
+        i = members[q]
+        cand, nc = gather(leaf_of[i], 2.0 * h[i], True, rmax_node, left, right, lo, hi, box,
+                          cand, stack)
+        _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel, mass, h,
+                         rho, pr, fbal, zt, inv_h, cs, use_zeta, box, kid, alpha, beta,
+                         balsara, visc, acc, du, vsig, in_set)
+
+
+@nb.njit(cache=True)
+def _leaf_of(perm, start, end, leaves, n):
+    out = np.empty(n, np.int64)
+    for leaf in leaves:
+        for k in range(start[leaf], end[leaf]):
+            out[perm[k]] = leaf
+    return out
 
 
 def hydro_forces(tree, pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv, box, kid,
@@ -172,3 +231,31 @@ def hydro_forces(tree, pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv,
             tree.perm, tree.start, tree.end, tree.left, tree.right, tree.lo, tree.hi,
             np.asarray(box, np.float64), kid, float(alpha), float(beta), bool(balsara),
             int(visc), acc, du, vsig)
+
+
+def hydro_subset_forces(tree, members, pos, vel, mass, h, rho, omega, pressure, cs, divv,
+                        curlv, box, kid, alpha, beta, balsara, visc, acc, du, vsig, zeta=None):
+    """The pair forces of every pair with at least one particle in ``members`` (int array),
+    both sides, written into acc, du (zeroed first) and vsig (the largest pair signal speed,
+    over these pairs, for the members and the particles they touch; 0 elsewhere).
+
+    The same pair terms as hydro_forces, so hydro_forces minus this is the force of the pairs
+    with no member, and both parts conserve momentum to round-off: the Bridge gives the
+    members' pairs the coupling substeps (hybrid.driver)."""
+    n = h.shape[0]
+    members = np.ascontiguousarray(members, np.int64)
+    in_set = np.zeros(n, np.bool_)
+    in_set[members] = True
+    rmax = node_hmax(tree.perm, tree.start, tree.end, tree.left, tree.right, 2.0 * h)
+    use_zeta = zeta is not None
+    pr, fbal, zt, inv_h = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    _particle_terms(h, rho, omega, pressure, cs, divv, curlv, zeta if use_zeta else rho,
+                    use_zeta, bool(balsara), pr, fbal, zt, inv_h)
+    acc[:] = 0.0
+    du[:] = 0.0
+    vsig[:] = 0.0
+    leaf_of = _leaf_of(tree.perm, tree.start, tree.end, tree.leaves, n)
+    _subset_forces(members, in_set, leaf_of, pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs,
+                   use_zeta, rmax, tree.perm, tree.start, tree.end, tree.left, tree.right,
+                   tree.lo, tree.hi, np.asarray(box, np.float64), kid, float(alpha),
+                   float(beta), bool(balsara), int(visc), acc, du, vsig)

@@ -11,8 +11,9 @@ import numpy as np
 
 from hybrid.sph.density import compute_density
 from hybrid.sph.eos import ideal_eos, ideal_radiation_eos
-from hybrid.sph.forces import VISCOSITY_IDS, hydro_forces
+from hybrid.sph.forces import VISCOSITY_IDS, hydro_forces, hydro_subset_forces
 from hybrid.sph.kernels import KERNEL_IDS
+from hybrid.sph.tree import build_tree, refit_tree
 from hybrid.scene import EOSParams, SPHParams
 
 __all__ = ["Hydro"]
@@ -53,8 +54,6 @@ class Hydro:
         gas array and no tree build. Call between steps only (it permutes every gas array).
         """
         if self.tree is None or self.tree.perm.shape[0] != gas.n:
-            from hybrid.sph.tree import build_tree
-
             perm = build_tree(gas.pos).perm
         else:
             perm = self.tree.perm
@@ -92,7 +91,49 @@ class Hydro:
                      gas.acc, gas.du, self.vsig,
                      zeta=gas.zeta if self.self_gravity else None)
 
-    def equation_of_state(self, gas) -> None:
+    def subset(self, gas, members: np.ndarray, acc: np.ndarray, du: np.ndarray,
+               update: bool = True) -> None:
+        """The hydro forces of every pair with at least one particle in ``members`` (int
+        indices), both sides, into acc (N, 3) and du (N,) (hybrid.sph.forces.
+        hydro_subset_forces; the rest of the pairs' force is the full force minus this).
+
+        With ``update`` the members' h, rho, Omega, div v, curl v (and zeta) and their EOS
+        are first brought to the current positions and u, on the last tree refitted to the
+        current positions (the others keep the values of the last full pass): the
+        Bridge's coupling substeps. Without it, the state of the last full pass is used."""
+        p = self.p
+        if update:
+            if self.tree is None or self.tree.perm.shape[0] != gas.n:
+                self.tree = build_tree(gas.pos)
+            else:
+                refit_tree(self.tree, gas.pos)
+            active = np.zeros(gas.n, np.bool_)
+            active[members] = True
+            compute_density(gas.pos, gas.mass, gas.h, kid=self.kid, n_ngb=p.n_neighbours,
+                            hfloor=p.hfloor, hceiling=p.hceiling, box=self.box, vel=gas.vel,
+                            zeta=gas.zeta if self.self_gravity else None, tree=self.tree,
+                            active=active, out=(gas.rho, gas.omega, gas.divv, gas.curlv))
+            self.equation_of_state(gas, members)
+        vsig = np.empty(gas.n)
+        hydro_subset_forces(self.tree, members, gas.pos, gas.vel, gas.mass, gas.h, gas.rho,
+                            gas.omega, gas.pressure, gas.cs, gas.divv, gas.curlv, self.box,
+                            self.kid, float(p.av_alpha), float(p.av_beta), bool(p.balsara),
+                            self.visc, acc, du, vsig,
+                            zeta=gas.zeta if self.self_gravity else None)
+
+    def equation_of_state(self, gas, members: np.ndarray | None = None) -> None:
+        """P and c_s from rho and u (of the members only, when given)."""
+        if members is not None:
+            rho, u, mu = gas.rho[members], gas.u[members], gas.mu[members]
+            pressure, cs = np.empty(rho.shape[0]), np.empty(rho.shape[0])
+            if self.eos.kind == "ideal":
+                ideal_eos(rho, u, float(self.eos.gamma), pressure, cs)
+            else:
+                ideal_radiation_eos(rho, u, mu, self.k_over_mh, self.a_rad, pressure, cs,
+                                    np.empty(rho.shape[0]))
+            gas.pressure[members] = pressure
+            gas.cs[members] = cs
+            return
         if self.eos.kind == "ideal":
             ideal_eos(gas.rho, gas.u, float(self.eos.gamma), gas.pressure, gas.cs)
         else:
@@ -101,18 +142,26 @@ class Hydro:
             ideal_radiation_eos(gas.rho, gas.u, gas.mu, self.k_over_mh, self.a_rad,
                                 gas.pressure, gas.cs, self.temperature)
 
-    def timestep(self, gas) -> float:
-        """Global step: min over particles of the Courant (C h / v_sig), force
-        (C sqrt(h / |a|)) and energy (C u / |du/dt| where du/dt < 0) limits, C = sph.courant."""
-        c = self.p.courant
+    def particle_timesteps(self, gas, acc=None) -> np.ndarray:
+        """Each particle's step: C min(h / v_sig, sqrt(h / |a|), u / |du/dt| where
+        du/dt < 0), C = sph.courant; ``acc`` is the acceleration the force limit sees
+        (default gas.acc)."""
         h = gas.h
-        dt_cfl = np.min(h / np.maximum(self.vsig, 1e-300))
-        amag = np.sqrt(np.einsum("ij,ij->i", gas.acc, gas.acc))
-        dt_f = np.min(np.sqrt(h / np.maximum(amag, 1e-300)))
+        acc = gas.acc if acc is None else acc
+        amag = np.sqrt(np.einsum("ij,ij->i", acc, acc))
+        dt = np.minimum(h / np.maximum(self.vsig, 1e-300),
+                        np.sqrt(h / np.maximum(amag, 1e-300)))
         # only cooling limits the step: heating cannot drive u negative
         cooling = gas.du < 0.0
-        dt_u = np.min(gas.u[cooling] / -gas.du[cooling]) if cooling.any() else np.inf
-        return float(c * min(dt_cfl, dt_f, dt_u))
+        dt[cooling] = np.minimum(dt[cooling], gas.u[cooling] / -gas.du[cooling])
+        return self.p.courant * dt
+
+    def timestep(self, gas, acc=None) -> float:
+        """Global step: the smallest of particle_timesteps (Courant C h / v_sig, force
+        C sqrt(h / |a|), energy C u / |du/dt| where du/dt < 0; C = sph.courant). ``acc`` is
+        the acceleration the force limit sees (default gas.acc: hydro and self-gravity; the
+        driver adds the point masses' pull)."""
+        return float(self.particle_timesteps(gas, acc).min())
 
     def energies(self, gas) -> tuple[float, float]:
         v2 = np.einsum("ij,ij->i", gas.vel, gas.vel)

@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-__all__ = ["Tree", "build_tree", "node_hmax", "LEAF"]
+__all__ = ["Tree", "build_tree", "refit_tree", "node_hmax", "LEAF"]
 
 LEAF = 12
 
@@ -135,6 +135,40 @@ def build_tree(pos: np.ndarray, leaf: int = LEAF) -> Tree:
     left = left[:m]
     leaves = np.ascontiguousarray(np.nonzero(left < 0)[0], dtype=np.int64)
     return Tree(perm, start[:m], end[:m], left, right[:m], lo[:m], hi[:m], int(m), leaves)
+
+
+@nb.njit(cache=True)
+def _refit(pos, perm, start, end, left, right, lo, hi):
+    for node in range(start.shape[0] - 1, -1, -1):
+        if left[node] < 0:
+            for d in range(3):
+                lo[node, d] = np.inf
+                hi[node, d] = -np.inf
+            for k in range(start[node], end[node]):
+                p = perm[k]
+                for d in range(3):
+                    x = pos[p, d]
+                    if x < lo[node, d]:
+                        lo[node, d] = x
+                    if x > hi[node, d]:
+                        hi[node, d] = x
+        else:
+            a, b = left[node], right[node]
+            for d in range(3):
+                lo[node, d] = min(lo[a, d], lo[b, d])
+                hi[node, d] = max(hi[a, d], hi[b, d])
+
+
+def refit_tree(tree: Tree, pos: np.ndarray) -> Tree:
+    """The same tree with its boxes refitted (in place) to the particles' new positions.
+
+    The particle grouping stays that of the build, so after moves the boxes may overlap
+    more, but they bound their particles exactly: every neighbour search on the refitted
+    tree is exact, at O(N) cost instead of a rebuild (the Bridge's coupling substeps move
+    the gas a little between SPH steps)."""
+    _refit(np.ascontiguousarray(pos, np.float64), tree.perm, tree.start, tree.end, tree.left,
+           tree.right, tree.lo, tree.hi)
+    return tree
 
 
 @nb.njit(cache=True)

@@ -54,3 +54,23 @@ def test_tree_leaves_partition_particles():
     for node in leaves[:200]:
         p = pos[t.perm[t.start[node]:t.end[node]]]
         assert np.all(p >= t.lo[node] - 1e-15) and np.all(p <= t.hi[node] + 1e-15)
+
+
+def test_refitted_tree_finds_the_same_neighbours():
+    from hybrid.sph.tree import refit_tree
+
+    rng = np.random.default_rng(4)
+    pos = rng.normal(size=(800, 3))
+    tree = build_tree(pos)
+    moved = pos + 0.05 * rng.normal(size=pos.shape)
+    radius = np.full(800, 0.3)
+    refit_tree(tree, moved)
+    off, flat = neighbour_lists(tree, moved, radius)
+    off2, flat2 = neighbour_lists(build_tree(moved), moved, radius)
+    for i in range(800):
+        assert set(flat[off[i]:off[i + 1]]) == set(flat2[off2[i]:off2[i + 1]])
+    # the refitted boxes bound their particles exactly
+    for node in range(tree.n_nodes):
+        p = moved[tree.perm[tree.start[node]:tree.end[node]]]
+        assert np.array_equal(p.min(axis=0), tree.lo[node])
+        assert np.array_equal(p.max(axis=0), tree.hi[node])

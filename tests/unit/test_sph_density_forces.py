@@ -80,3 +80,75 @@ def test_pressure_gradient_acceleration():
     slope = np.polyfit(exact, gas.acc[:, 0], 1)[0]
     assert slope == pytest.approx(1.0, abs=0.02), "a = -grad P / rho"
     assert np.max(np.abs(gas.acc[:, 1:])) < 1e-10
+
+
+def _members(gas, n_members=40, seed=5):
+    # a compact group (the particles nearest a point), as near a point mass
+    r = np.linalg.norm(gas.pos - gas.pos[np.random.default_rng(seed).integers(gas.n)], axis=1)
+    return np.sort(np.argsort(r)[:n_members])
+
+
+@pytest.mark.parametrize("self_gravity", [False, True])
+def test_subset_pair_forces_split_the_full_forces(self_gravity):
+    # the pairs of a subset (both sides) and the remaining pairs each conserve momentum and
+    # energy, and the subset's own particles get their full force
+    gas = _random_gas()
+    hy = Hydro(SPHParams(n_neighbours=64), None, get_units("iau"), self_gravity=self_gravity)
+    if self_gravity:
+        gas.zeta[:] = np.random.default_rng(1).uniform(-0.1, 0.0, gas.n)
+    hy.compute(gas)
+    full_acc, full_du = gas.acc.copy(), gas.du.copy()
+    m = _members(gas)
+    acc, du = np.empty_like(gas.acc), np.empty(gas.n)
+    hy.subset(gas, m, acc, du, update=False)
+    assert np.array_equal(acc[m], full_acc[m]) and np.array_equal(du[m], full_du[m])
+    touched = np.any(acc != 0.0, axis=1)
+    assert touched.sum() > 2 * m.size, "the members' neighbours receive their side"
+    rest_acc, rest_du = full_acc - acc, full_du - du
+    for a, d in ((acc, du), (rest_acc, rest_du)):
+        force = gas.mass[:, None] * a
+        assert np.all(np.abs(force.sum(axis=0)) < 1e-13 * np.abs(full_acc * gas.mass[:, None])
+                      .sum(axis=0)), "momentum"
+        if not self_gravity:
+            # (the softening grad-h terms belong to the gravitational energy)
+            de = np.sum(gas.mass * (np.einsum("ij,ij->i", gas.vel, a) + d))
+            scale = np.sum(gas.mass * (np.abs(np.einsum("ij,ij->i", gas.vel, full_acc))
+                                       + np.abs(full_du)))
+            assert abs(de) < 1e-12 * scale, "energy rate"
+    # particles that no member reaches are untouched
+    r = np.linalg.norm(gas.pos[:, None, :] - gas.pos[None, m, :], axis=2)
+    reach = 2.0 * np.maximum(gas.h[:, None], gas.h[None, m])
+    far = np.all(r >= reach, axis=1)
+    assert far.sum() > gas.n // 2
+    assert np.all(acc[far] == 0.0) and np.all(du[far] == 0.0)
+    assert np.all(np.any(acc[~far] != 0.0, axis=1))
+
+
+def test_subset_update_refits_and_matches_a_full_pass():
+    # after a move, the members' density and forces on the refitted tree equal a full pass
+    gas = _random_gas()
+    hy = Hydro(SPHParams(n_neighbours=64), None, get_units("iau"))
+    hy.compute(gas)
+    m = _members(gas)
+    gas.pos += 0.02 * np.random.default_rng(2).normal(size=gas.pos.shape)
+    h_before = gas.h.copy()
+    acc, du = np.empty_like(gas.acc), np.empty(gas.n)
+    hy.subset(gas, m, acc, du)
+    others = np.setdiff1d(np.arange(gas.n), m)
+    assert np.array_equal(gas.h[others], h_before[others]), "only the members are updated"
+    ref = gas.copy()
+    ref.h[:] = h_before
+    Hydro(SPHParams(n_neighbours=64), None, get_units("iau")).compute(ref)
+    np.testing.assert_allclose(gas.rho[m], ref.rho[m], rtol=1e-12)
+    np.testing.assert_allclose(gas.h[m], ref.h[m], rtol=1e-12)
+    # the members' forces: their own rho/P are current, the neighbours' from the old pass,
+    # so compare with a full pass given the same per-particle state
+    ref2 = gas.copy()
+    hy2 = Hydro(SPHParams(n_neighbours=64), None, get_units("iau"))
+    from hybrid.sph.forces import hydro_forces
+    from hybrid.sph.tree import build_tree
+    hydro_forces(build_tree(ref2.pos), ref2.pos, ref2.vel, ref2.mass, ref2.h, ref2.rho,
+                 ref2.omega, ref2.pressure, ref2.cs, ref2.divv, ref2.curlv, np.zeros(3),
+                 hy2.kid, 1.0, 2.0, True, 0, ref2.acc, ref2.du, np.empty(ref2.n))
+    np.testing.assert_allclose(acc[m], ref2.acc[m], rtol=1e-12, atol=1e-14 * np.abs(acc).max())
+    np.testing.assert_allclose(du[m], ref2.du[m], rtol=1e-12, atol=1e-14 * np.abs(du).max())

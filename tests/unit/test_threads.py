@@ -14,6 +14,7 @@ sim = hybrid.Simulation(scene).run()
 order = np.argsort(sim.gas.ids)
 print(json.dumps({"pos": sim.gas.pos[order].ravel().tolist(),
                   "u": sim.gas.u[order].tolist(), "steps": sim.state.steps,
+                  "n_sub": int(np.max(sim.diagnostics["n_sub"])),
                   "pm": (sim.point_mass_state() or {"positions": np.zeros(1)})["positions"].ravel().tolist()}))
 """
 
@@ -30,14 +31,17 @@ def _run(threads, scene, sets):
     ("sod", ["initial.resolution=24", "run.t_end=0.02", "output.diagnostics_dt=0.01"]),
     # self-gravity (tree + softening grad-h terms) through the start of the collapse
     ("evrard", ["initial.n_particles=600", "run.t_end=0.1", "output.diagnostics_dt=0.05"]),
-    # the coupled Bridge (gas <-> BH kicks, chunked sums) with the BH close to the star
-    ("thesis", ["star.n_particles=300", "orbit.separation=4.5", "run.t_end=0.3",
-                "output.diagnostics_dt=0.1"]),
+    # the coupled Bridge (gas <-> BH kicks, chunked sums) with the BH inside the star: the
+    # gas around it takes the coupling substeps (serial pair sums of the fast particles)
+    ("thesis", ["star.n_particles=300", "orbit.periastron=1.0", "orbit.separation=2.0",
+                "run.t_end=0.3", "output.diagnostics_dt=0.1"]),
 ])
 def test_one_vs_two_threads(scenes_dir, name, sets):
     scene = scenes_dir / f"{name}.toml"
     a, b = _run(1, scene, sets), _run(2, scene, sets)
-    assert a["steps"] == b["steps"]
+    assert a["steps"] == b["steps"] and a["n_sub"] == b["n_sub"]
+    if name == "thesis":
+        assert a["n_sub"] > 1, "the case is meant to exercise the substeps"
     for key in ("pos", "u", "pm"):
         x, y = np.array(a[key]), np.array(b[key])
         assert np.max(np.abs(x - y)) <= 1e-12 * np.max(np.abs(x)), key
