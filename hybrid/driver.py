@@ -35,6 +35,10 @@ __all__ = ["Simulation", "run", "RunDirectoryError"]
 
 # Two times closer than this fraction of the output interval are the same output time.
 _TIME_EPS = 1e-9
+# One fast particle's substep (its pair sums, both sides, serial, and its density) costs
+# about this many particle updates of a full force pass: measured 35 vs 20 us (thesis scene,
+# N = 1e4, t = 10, 2 threads). Used to choose how many particles are fast (_split).
+_FAST_COST = 2.0
 
 
 class RunDirectoryError(ValueError):
@@ -196,12 +200,14 @@ class Simulation:
         self-gravity). Each particle's limit d_i is the smallest of its SPH limits (Courant,
         force with the point masses' pull included, du/dt; hydro.particle_timesteps) and,
         with point masses, its proximity limits (r / v, sqrt(r / a) to each; StarSmasher's
-        dt5, dt6) x sph.courant x bh.proximity_factor. With bh.subcycle, the step is the
-        (k+1)-th smallest d_i, k = floor(bh.subcycle_fraction N), when that is at least twice
-        the smallest: the k or fewer particles below it are 'fast'; their hydro pairs (both
-        sides) move from gas.acc, gas.du into gas.acc_fast, gas.du_fast and take the
-        substep, the smallest d_i, with the coupling. Otherwise (and without bh.subcycle or
-        point masses) the step is the smallest d_i and nothing is fast: a star far from any
+        dt5, dt6) x sph.courant x bh.proximity_factor. With bh.subcycle the particles with
+        the k shortest limits are 'fast': the step is the (k+1)-th shortest limit and the
+        fast particles' hydro pairs (both sides) move from gas.acc, gas.du into gas.acc_fast,
+        gas.du_fast and take substeps of the shortest limit, with the coupling. k (at most
+        bh.subcycle_fraction N) minimises the estimated work per unit time,
+        N / d_(k) + _FAST_COST k / d_(0), among the k whose step is at least twice the
+        shortest limit (k = 0 otherwise: one global step). Without bh.subcycle or point
+        masses the step is the shortest limit and nothing is fast, and a star far from any
         point mass runs exactly as with one global step."""
         gas, st = self.state.gas, self.state
         if self.coupling is None:
@@ -214,17 +220,25 @@ class Simulation:
             # gas orbiting inside the softening of a point mass has omega dt = C f: KDK's
             # energy error there scales as (C f)^2 and the well is deep, so f < 1
             np.minimum(d, self.hydro.p.courant * self.scene.proximity_factor * prox, out=d)
-        k = int(self.scene.subcycle_fraction * gas.n) if (
+        k_max = int(self.scene.subcycle_fraction * gas.n) if (
             self.coupling is not None and self.scene.subcycle) else 0
         d_min = float(d.min())
-        d_k = float(np.partition(d, k)[k]) if k > 0 else d_min
-        if d_k < 2.0 * d_min:
-            # splitting would not even double the step: one global step, nothing fast
+        k = 0
+        if k_max > 0:
+            # the k_max + 1 shortest limits, sorted; leaving out the k shortest makes the
+            # step part[k] and costs k fast particles' pair sums on substeps of part[0]
+            part = np.sort(np.partition(d, k_max)[:k_max + 1])
+            ks = np.arange(k_max + 1)
+            rate = gas.n / part + _FAST_COST * ks / part[0]   # work per unit time
+            rate[part < 2.0 * part[0]] = np.inf   # not worth it below a doubled step
+            rate[0] = gas.n / part[0]
+            k = int(np.argmin(rate))
+        if k == 0:
             st.dt_next = st.dt_sub_next = d_min
             gas.fast[:] = False
         else:
-            st.dt_next, st.dt_sub_next = d_k, d_min
-            gas.fast[:] = d < d_k
+            st.dt_next, st.dt_sub_next = float(part[k]), d_min
+            gas.fast[:] = d < part[k]
         gas.acc_fast[:] = 0.0
         gas.du_fast[:] = 0.0
         if gas.fast.any():
@@ -232,10 +246,6 @@ class Simulation:
                               update=False)
             gas.acc -= gas.acc_fast
             gas.du -= gas.du_fast
-
-    def _timestep(self) -> tuple[float, float]:
-        """(step, substep) for the next step, as chosen by _split."""
-        return self.state.dt_next, self.state.dt_sub_next
 
     def _forces(self) -> None:
         """All accelerations and heating rates at the current positions, split."""
@@ -432,6 +442,7 @@ class Simulation:
             ek, ei = self.hydro.energies(gas)
             e_kin += ek
             row["e_int"] = ei
+            row["n_fast"] = int(np.count_nonzero(gas.fast))
             if self.gravity is not None:
                 e_pot += self.gravity.energy(gas)
             if self.coupling is not None:
