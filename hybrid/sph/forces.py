@@ -188,22 +188,35 @@ def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel,
         vsig[i] = vmax
 
 
-@nb.njit(cache=True)
-def _subset_forces(members, in_set, leaf_of, pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs,
-                   use_zeta, rmax_node, perm, start, end, left, right, lo, hi, box, kid, alpha,
-                   beta, balsara, visc, acc, du, vsig):
-    """Every pair with at least one particle in the set, both sides (serial: each pair
-    writes to two particles; the order is that of ``members``, so the sums do not depend
-    on the thread count)."""
-    cand = np.empty(256, np.int64)
-    stack = np.empty(128, np.int64)
-    for q in range(members.shape[0]):
-        i = members[q]
-        cand, nc = gather(leaf_of[i], 2.0 * h[i], True, rmax_node, left, right, lo, hi, box,
-                          cand, stack)
-        _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel, mass, h,
-                         rho, pr, fbal, zt, inv_h, cs, use_zeta, box, kid, alpha, beta,
-                         balsara, visc, acc, du, vsig, in_set)
+# Work items of the subset sums: a fixed number, each with its own partial-sum arrays added
+# in item order afterwards, so the result does not depend on the number of threads.
+_SUBSET_ITEMS = 4
+
+
+@nb.njit(cache=True, parallel=True)
+def _subset_forces(m_leaves, m_start, m_sorted, in_set, pos, vel, mass, h, rho, pr, fbal, zt,
+                   inv_h, cs, use_zeta, rmax_node, perm, start, end, left, right, lo, hi, box,
+                   kid, alpha, beta, balsara, visc, acc_p, du_p, vsig_p):
+    """Every pair with at least one particle in the set, both sides. The members are grouped
+    by leaf (m_sorted[m_start[l]:m_start[l + 1]] in leaf m_leaves[l]; one walk per leaf);
+    work item t sums its leaves into acc_p[t], du_p[t], vsig_p[t] (each pair writes to two
+    particles, so items cannot share arrays)."""
+    nml = m_leaves.shape[0]
+    n_items = acc_p.shape[0]
+    for t in nb.prange(n_items):
+        cand = np.empty(256, np.int64)
+        stack = np.empty(128, np.int64)
+        acc, du, vsig = acc_p[t], du_p[t], vsig_p[t]
+        for li in range(t * nml // n_items, (t + 1) * nml // n_items):
+            reach = 0.0
+            for q in range(m_start[li], m_start[li + 1]):
+                reach = max(reach, 2.0 * h[m_sorted[q]])
+            cand, nc = gather(m_leaves[li], reach, True, rmax_node, left, right, lo, hi, box,
+                              cand, stack)
+            for q in range(m_start[li], m_start[li + 1]):
+                _particle_forces(m_sorted[q], cand, nc, rmax_node, perm, start, end, lo, hi,
+                                 pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs, use_zeta,
+                                 box, kid, alpha, beta, balsara, visc, acc, du, vsig, in_set)
 
 
 @nb.njit(cache=True)
@@ -251,11 +264,23 @@ def hydro_subset_forces(tree, members, pos, vel, mass, h, rho, omega, pressure, 
     pr, fbal, zt, inv_h = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     _particle_terms(h, rho, omega, pressure, cs, divv, curlv, zeta if use_zeta else rho,
                     use_zeta, bool(balsara), pr, fbal, zt, inv_h)
-    acc[:] = 0.0
-    du[:] = 0.0
-    vsig[:] = 0.0
     leaf_of = _leaf_of(tree.perm, tree.start, tree.end, tree.leaves, n)
-    _subset_forces(members, in_set, leaf_of, pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs,
-                   use_zeta, rmax, tree.perm, tree.start, tree.end, tree.left, tree.right,
-                   tree.lo, tree.hi, np.asarray(box, np.float64), kid, float(alpha),
-                   float(beta), bool(balsara), int(visc), acc, du, vsig)
+    # members grouped by leaf, leaves in tree order
+    order = np.argsort(leaf_of[members], kind="stable")
+    m_sorted = members[order]
+    m_leaves, first = np.unique(leaf_of[m_sorted], return_index=True)
+    m_start = np.append(first, m_sorted.shape[0]).astype(np.int64)
+    n_items = max(1, min(_SUBSET_ITEMS, m_leaves.shape[0]))
+    acc_p, du_p, vsig_p = np.zeros((n_items, n, 3)), np.zeros((n_items, n)), np.zeros((n_items, n))
+    _subset_forces(m_leaves.astype(np.int64), m_start, m_sorted, in_set, pos, vel, mass, h,
+                   rho, pr, fbal, zt, inv_h, cs, use_zeta, rmax, tree.perm, tree.start,
+                   tree.end, tree.left, tree.right, tree.lo, tree.hi,
+                   np.asarray(box, np.float64), kid, float(alpha), float(beta),
+                   bool(balsara), int(visc), acc_p, du_p, vsig_p)
+    acc[:] = acc_p[0]
+    du[:] = du_p[0]
+    vsig[:] = vsig_p[0]
+    for t in range(1, n_items):
+        acc += acc_p[t]
+        du += du_p[t]
+        np.maximum(vsig, vsig_p[t], out=vsig)
