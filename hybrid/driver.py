@@ -455,13 +455,18 @@ class Simulation:
         return row
 
     def _measure_remnant(self, row: dict, m_bh: float, x_bh, v_bh, core=None) -> None:
-        """sep_core (BH to the point-mass core, or else to the densest gas particle), the
+        """sep_core (BH to the point-mass core, or else to the remnant's densest gas particle;
+        hybrid.analysis.bound.remnant_centre), the
         bound masses (Kremer et al. 2022 sec. 2.2; hybrid.analysis.bound) and the remnant's
         centre of mass."""
-        from hybrid.analysis.bound import classify_bound
+        from hybrid.analysis.bound import classify_bound, remnant_centre
 
         gas = self.state.gas
-        centre = core[1] if core is not None else gas.pos[int(np.argmax(gas.rho))]
+        if core is not None:
+            centre = core[1]
+        else:
+            pot_pm = self.coupling.pot if self.coupling is not None else np.zeros(gas.n)
+            centre = gas.pos[remnant_centre(gas.rho, gas.pot, pot_pm)]
         row["sep_core"] = float(np.linalg.norm(centre - x_bh))
         b = classify_bound(gas.pos, gas.vel, gas.mass, x_bh, v_bh, m_bh, core=core)
         row.update(m_bound_bh=b.m_bound_bh, m_bound_star=b.m_bound_star,

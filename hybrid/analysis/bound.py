@@ -22,7 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["BoundMass", "classify_bound", "UNBOUND", "BOUND_BH", "BOUND_STAR"]
+__all__ = ["BoundMass", "classify_bound", "remnant_centre", "UNBOUND", "BOUND_BH",
+           "BOUND_STAR"]
 
 UNBOUND, BOUND_BH, BOUND_STAR = 0, 1, 2
 
@@ -84,3 +85,17 @@ def classify_bound(pos, vel, mass, bh_pos, bh_vel, bh_mass, u=None, *, core=None
                      m_unbound=float(mass.sum()) - m_bh - m_st,
                      remnant_pos=np.asarray(x_s, float), remnant_vel=np.asarray(v_s, float),
                      iterations=it)
+
+
+def remnant_centre(rho, pot_self, pot_points) -> int:
+    """Index of the gas particle that marks the remnant's centre: the densest one among those
+    whose own gas's potential is deeper than the point masses' (pot_self < pot_points, both
+    per unit mass, <= 0), so that gas piled up in the BH's well (denser than the remnant's
+    core once enough of it is captured) is not taken for the star. The densest particle
+    overall when none qualifies (no self-gravity, or the star is gone)."""
+    rho = np.asarray(rho)
+    own = np.asarray(pot_self) < np.asarray(pot_points)
+    if not own.any():
+        return int(np.argmax(rho))
+    idx = np.flatnonzero(own)
+    return int(idx[np.argmax(rho[idx])])

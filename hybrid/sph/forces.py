@@ -125,10 +125,10 @@ def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel,
                      pr, fbal, zt, inv_h, cs, use_zeta, box, kid, alpha, beta, balsara, visc,
                      acc, du, vsig, in_set):
     """Sum the pair terms of particle i over the particles of the candidate nodes with
-    r_ij < 2 max(h_i, h_j) into acc[i], du[i], vsig[i]. With ``scatter``, each j outside
-    the set (in_set[j] false) also receives its side of the pair (m_i times the bracket, and
-    its du term) in acc[j], du[j]: the pair forces of a subset of particles, equal and
-    opposite to the bit (serial callers only)."""
+    r_ij < 2 max(h_i, h_j) into acc[i], du[i], vsig[i]. With an in_set mask (longer than
+    1), each j outside the set also receives its side of the pair (m_i times the bracket,
+    and its du term) added to acc[j], du[j]: the pair forces of a subset of particles,
+    equal and opposite to the bit (callers give each work item its own acc, du, vsig)."""
     scatter = in_set.shape[0] > 1
     h_i = h[i]
     inv_hi = inv_h[i]

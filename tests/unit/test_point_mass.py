@@ -99,3 +99,16 @@ def test_bound_mass_classification():
     assert b.m_bound_star == pytest.approx(5.0) and b.m_bound_bh == pytest.approx(1.0)
     assert b.m_unbound == pytest.approx(0.5)
     np.testing.assert_allclose(b.remnant_pos, pos[:n].mean(axis=0), rtol=1e-12)
+
+
+def test_remnant_centre_ignores_gas_piled_in_the_bh_well():
+    from hybrid.analysis.bound import remnant_centre
+
+    # a remnant (self-potential -6 at its core, BH potential -1) and a denser clump in the
+    # BH's well (BH potential -150): the centre is the remnant's densest particle
+    rho = np.array([1.0, 5.0, 2.0, 50.0, 80.0])
+    pot_self = np.array([-3.0, -6.0, -5.0, -0.5, -0.4])
+    pot_bh = np.array([-1.0, -1.1, -1.0, -150.0, -160.0])
+    assert remnant_centre(rho, pot_self, pot_bh) == 1
+    # nothing self-bound (no self-gravity): the densest particle
+    assert remnant_centre(rho, np.zeros(5), pot_bh) == 4
