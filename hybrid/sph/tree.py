@@ -70,6 +70,22 @@ def _select(perm, keys, lo, hi, k):
             return
 
 
+@nb.njit(cache=True, inline="always")
+def _fit_box(pos, perm, s, e, lo, hi, node):
+    """lo[node], hi[node] = the bounding box of particles perm[s:e]."""
+    for d in range(3):
+        lo[node, d] = np.inf
+        hi[node, d] = -np.inf
+    for k in range(s, e):
+        p = perm[k]
+        for d in range(3):
+            x = pos[p, d]
+            if x < lo[node, d]:
+                lo[node, d] = x
+            if x > hi[node, d]:
+                hi[node, d] = x
+
+
 @nb.njit(cache=True)
 def _build(pos, leaf):
     n = pos.shape[0]
@@ -92,17 +108,7 @@ def _build(pos, leaf):
         sp -= 1
         node = stack[sp]
         s, e = start[node], end[node]
-        for d in range(3):
-            lo[node, d] = np.inf
-            hi[node, d] = -np.inf
-        for k in range(s, e):
-            p = perm[k]
-            for d in range(3):
-                x = pos[p, d]
-                if x < lo[node, d]:
-                    lo[node, d] = x
-                if x > hi[node, d]:
-                    hi[node, d] = x
+        _fit_box(pos, perm, s, e, lo, hi, node)
         if e - s <= leaf:
             continue
         axis = 0
@@ -141,17 +147,7 @@ def build_tree(pos: np.ndarray, leaf: int = LEAF) -> Tree:
 def _refit(pos, perm, start, end, left, right, lo, hi):
     for node in range(start.shape[0] - 1, -1, -1):
         if left[node] < 0:
-            for d in range(3):
-                lo[node, d] = np.inf
-                hi[node, d] = -np.inf
-            for k in range(start[node], end[node]):
-                p = perm[k]
-                for d in range(3):
-                    x = pos[p, d]
-                    if x < lo[node, d]:
-                        lo[node, d] = x
-                    if x > hi[node, d]:
-                        hi[node, d] = x
+            _fit_box(pos, perm, start[node], end[node], lo, hi, node)
         else:
             a, b = left[node], right[node]
             for d in range(3):
