@@ -416,7 +416,7 @@ class Scene:
                 out.append(Stage("gravity.point_mass", "coupling",
                                  "softened gas <-> point-mass forces, Bridge kicks "
                                  "(Fujii et al. 2007)"
-                                 + (f"; they and the hydro pairs of the fastest "
+                                 + (f"; they and the hydro pairs of up to the fastest "
                                     f"{self.subcycle_fraction:g} of the gas take substeps "
                                     "(r-RESPA, Tuckerman et al. 1992)" if self.subcycle
                                     else "")))
@@ -429,9 +429,9 @@ class Scene:
                 f = self.proximity_factor
                 limits += (f" + point-mass proximity r/v, sqrt(r/a) x {f:g} "
                            "(StarSmasher dt5, dt6)"
-                           + ("; per particle: the step leaves out the fastest "
-                              f"{self.subcycle_fraction:g}, the substep is their smallest"
-                              if self.subcycle else ""))
+                           + ("; per particle: the step leaves out up to the fastest "
+                              f"{self.subcycle_fraction:g} (as many as lower the work), the "
+                              "substep is their smallest" if self.subcycle else ""))
             out.append(Stage("sph.timestep", "timestep", limits))
         if self.point_mass_kinds:
             out.append(Stage("nbody.ias15", "nbody",
