@@ -35,10 +35,12 @@ __all__ = ["Simulation", "run", "RunDirectoryError"]
 
 # Two times closer than this fraction of the output interval are the same output time.
 _TIME_EPS = 1e-9
-# One fast particle's substep (its pair sums, both sides, serial, and its density) costs
-# about this many particle updates of a full force pass: measured 35 vs 20 us (thesis scene,
-# N = 1e4, t = 10, 2 threads). Used to choose how many particles are fast (_split).
-_FAST_COST = 2.0
+# One fast particle's substep (its pair sums, both sides, its density and its near-field
+# self-gravity) costs about this many particle updates of a full force pass: measured 33 vs
+# 40 us per particle (thesis scene, N = 1e4, t = 60 state, 2 threads, parallel pair sums; 35
+# vs 20 us at t = 10 with the serial sums of the first version). Used to choose how many
+# particles are fast (_split).
+_FAST_COST = 0.8
 
 
 class RunDirectoryError(ValueError):
@@ -202,24 +204,28 @@ class Simulation:
         with point masses, its proximity limits (r / v, sqrt(r / a) to each; StarSmasher's
         dt5, dt6) x sph.courant x bh.proximity_factor. With bh.subcycle the particles with
         the k shortest limits are 'fast': the step is the (k+1)-th shortest limit and the
-        fast particles' hydro pairs (both sides) move from gas.acc, gas.du into gas.acc_fast,
-        gas.du_fast and take substeps of the shortest limit, with the coupling. k (at most
+        fast particles' hydro pairs (both sides) and the near field of their self-gravity
+        (within gas.r_switch, hybrid.gravity.near) move from gas.acc, gas.du into
+        gas.acc_fast, gas.du_fast and take substeps d_sub with the coupling: the shortest
+        limit, with the proximity limits x bh.substep_factor. k (at most
         bh.subcycle_fraction N) minimises the estimated work per unit time,
-        N / d_(k) + _FAST_COST k / d_(0), among the k whose step is at least twice the
-        shortest limit (k = 0 otherwise: one global step). Without bh.subcycle or point
+        N / d_(k) + _FAST_COST k / d_sub, among the k whose step is at least twice the
+        shortest limit (k = 0 otherwise: one global step of the shortest limit). Without bh.subcycle or point
         masses the step is the shortest limit and nothing is fast, and a star far from any
         point mass runs exactly as with one global step."""
         gas, st = self.state.gas, self.state
-        if self.coupling is None:
-            d = self.hydro.particle_timesteps(gas)
-        else:
+        d = (self.hydro.particle_timesteps(gas) if self.coupling is None else
+             self.hydro.particle_timesteps(gas, gas.acc + gas.acc_pm))
+        d_sub = float(d.min())
+        if self.coupling is not None:
             pts = self.points
-            d = self.hydro.particle_timesteps(gas, gas.acc + gas.acc_pm)
             prox = self.coupling.timesteps(gas, pts.positions(), pts.velocities(),
                                            pts.masses(), pts.softenings)
             # gas orbiting inside the softening of a point mass has omega dt = C f: KDK's
             # energy error there scales as (C f)^2 and the well is deep, so f < 1
-            np.minimum(d, self.hydro.p.courant * self.scene.proximity_factor * prox, out=d)
+            prox *= self.hydro.p.courant * self.scene.proximity_factor
+            d_sub = min(d_sub, self.scene.substep_factor * float(prox.min()))
+            np.minimum(d, prox, out=d)
         k_max = int(self.scene.subcycle_fraction * gas.n) if (
             self.coupling is not None and self.scene.subcycle) else 0
         d_min = float(d.min())
@@ -229,7 +235,7 @@ class Simulation:
             # step part[k] and costs k fast particles' pair sums on substeps of part[0]
             part = np.sort(np.partition(d, k_max)[:k_max + 1])
             ks = np.arange(k_max + 1)
-            rate = gas.n / part + _FAST_COST * ks / part[0]   # work per unit time
+            rate = gas.n / part + _FAST_COST * ks / d_sub   # work per unit time
             rate[part < 2.0 * part[0]] = np.inf   # not worth it below a doubled step
             rate[0] = gas.n / part[0]
             k = int(np.argmin(rate))
@@ -237,15 +243,33 @@ class Simulation:
             st.dt_next = st.dt_sub_next = d_min
             gas.fast[:] = False
         else:
-            st.dt_next, st.dt_sub_next = float(part[k]), d_min
+            st.dt_next, st.dt_sub_next = float(part[k]), d_sub
             gas.fast[:] = d < part[k]
         gas.acc_fast[:] = 0.0
         gas.du_fast[:] = 0.0
+        gas.r_switch[:] = 0.0
         if gas.fast.any():
-            self.hydro.subset(gas, np.flatnonzero(gas.fast), gas.acc_fast, gas.du_fast,
-                              update=False)
+            members = np.flatnonzero(gas.fast)
+            if self.gravity is not None:
+                # the members' self-gravity from within R_i = 2 h_i + |v_i - v_pm| dt of
+                # them (switched off by 2 R_i) takes the substeps: a source farther than
+                # the member's own path over the step (relative to the point mass it
+                # orbits) plus its softening pulls with a force that changes slowly on it
+                pm_x, pm_v = self.points.positions(), self.points.velocities()
+                d2 = ((gas.pos[members, None, :] - pm_x[None, :, :]) ** 2).sum(axis=2)
+                v_rel = gas.vel[members] - pm_v[np.argmin(d2, axis=1)]
+                gas.r_switch[members] = (2.0 * gas.h[members] + st.dt_next
+                                         * np.sqrt((v_rel * v_rel).sum(axis=1)))
+            self.hydro.subset(gas, members, gas.acc_fast, gas.du_fast, update=False)
+            self._near_gravity(members, gas.acc_fast)
             gas.acc -= gas.acc_fast
             gas.du -= gas.du_fast
+
+    def _near_gravity(self, members, acc) -> None:
+        """Add the fast part of the members' self-gravity (their switched near-field pairs,
+        hybrid.gravity.near) to acc, on the tree of the current positions."""
+        if self.gravity is not None and members.size:
+            self.gravity.subset(self.state.gas, members, self.hydro.tree, acc)
 
     def _forces(self) -> None:
         """All accelerations and heating rates at the current positions, split."""
@@ -327,6 +351,7 @@ class Simulation:
                 gas.u += 0.5 * h * gas.du_fast + lag * gas.du
                 np.maximum(gas.u, 0.0, out=gas.u)
                 self.hydro.subset(gas, members, gas.acc_fast, gas.du_fast)
+                self._near_gravity(members, gas.acc_fast)
                 gas.vel[:], gas.u[:] = v_k, u_k
             self._kick_fast(0.5 * h, members)
         # the slow forces need v and u at the end of the step: predict them with the old
@@ -341,6 +366,7 @@ class Simulation:
             # the slow part of this step's split, at the same state
             fast_acc, fast_du = np.empty_like(gas.acc), np.empty_like(gas.du)
             self.hydro.subset(gas, members, fast_acc, fast_du, update=False)
+            self._near_gravity(members, fast_acc)
             acc_close, du_close = gas.acc - fast_acc, gas.du - fast_du
         else:
             acc_close, du_close = gas.acc.copy(), gas.du.copy()

@@ -114,6 +114,11 @@ class BHParams:
                                   "whose hydro pairs also take the substeps (the particles "
                                   "with the shortest steps, near the point masses)", lo=0.0,
                                   hi=1.0)
+    substep_factor: float = _p(0.25, "with the substeps, their proximity limits are those "
+                               "of the step times this (gas orbiting deep in a point mass's "
+                               "softening drifts in energy steeply with its step, the rest "
+                               "of the gas does not pay for it)", lo=0.0, lo_open=True,
+                               hi=1.0)
 
 
 @dataclass
@@ -351,6 +356,12 @@ class Scene:
         """Factor on sph.courant for the point-mass proximity step limits (bh.proximity_factor;
         1 when there is no [bh], e.g. a star with only its core)."""
         return self.bh.proximity_factor if self.bh is not None else 1.0
+
+    @property
+    def substep_factor(self) -> float:
+        """Factor on the proximity limits for the substeps (bh.substep_factor; 1 without
+        [bh])."""
+        return self.bh.substep_factor if self.bh is not None else 1.0
 
     @property
     def subcycle(self) -> bool:

@@ -40,6 +40,7 @@ class GasState:
     du: np.ndarray = None
     du_fast: np.ndarray = None
     fast: np.ndarray = None        # bool (N,)
+    r_switch: np.ndarray = None    # a fast particle's self-gravity switching radius (0: slow)
     du_fb: np.ndarray = None       # du/dt from BH feedback
     pot: np.ndarray = None         # gravitational potential per unit mass (gas + point masses)
     omega: np.ndarray = None       # grad-h correction Omega_i (Springel & Hernquist 2002)
@@ -60,7 +61,7 @@ class GasState:
         self.mass = f64(np.broadcast_to(self.mass, (n,)))
         self.u = f64(np.broadcast_to(self.u, (n,)))
         self.h = f64(np.broadcast_to(self.h, (n,)))
-        for name in ("rho", "du", "du_fast", "du_fb", "pot", "omega", "pressure", "cs", "divv", "curlv",
+        for name in ("rho", "du", "du_fast", "r_switch", "du_fb", "pot", "omega", "pressure", "cs", "divv", "curlv",
                      "zeta"):
             a = getattr(self, name)
             setattr(self, name, np.zeros(n) if a is None else f64(np.broadcast_to(a, (n,))))
@@ -80,7 +81,7 @@ class GasState:
 
     # Arrays a restart needs; the rest are recomputed from these by one force evaluation.
     RESTART = ("pos", "vel", "mass", "u", "h", "mu", "ids", "acc", "acc_fast", "acc_pm", "du",
-               "du_fast", "fast", "du_fb", "rho")
+               "du_fast", "fast", "r_switch", "du_fb", "rho")
 
     def reorder(self, order: np.ndarray) -> None:
         """Permute every per-particle array by ``order`` (IDs travel with the particles)."""

@@ -35,6 +35,15 @@ class SelfGravity:
         gas.acc += acc
         gas.pot = pot
 
+    def subset(self, gas, members, tree, acc) -> None:
+        """Add the fast part of the self-gravity of ``members`` to acc: every pair with a
+        member i within 2 R_i (R_i = gas.r_switch[i]), switched smoothly from 1 at R to 0 at
+        2R (hybrid.gravity.near), both sides. ``tree`` must bound the current positions."""
+        from hybrid.gravity.near import subset_near_gravity
+
+        subset_near_gravity(tree, members, gas.r_switch, gas.pos, gas.mass, gas.h, self.kid,
+                            acc)
+
     @staticmethod
     def energy(gas) -> float:
         """E_pot = 1/2 sum_i m_i phi_i."""

@@ -6,6 +6,7 @@ import pytest
 from scipy.integrate import quad
 
 from hybrid.gravity.direct import direct_gravity
+from hybrid.gravity.near import subset_near_gravity, switch
 from hybrid.gravity.softening import _f, _g, force_factor, potential_factor
 from hybrid.gravity.tree import tree_gravity
 from hybrid.sph.density import compute_density
@@ -118,3 +119,68 @@ def test_softening_grad_h_terms_conserve_energy():
     without = -np.sum(m * np.einsum("ij,ij->i", vel, a_grav))
     assert power == pytest.approx(rate, rel=1e-6)
     assert abs(without / rate - 1) > 1e-2  # the terms matter at this level
+
+
+def _near_reference(pos, mass, h, kid, members, radius):
+    """sum over pairs with a member of S(r; R, 2R) F_ij, R = the larger member radius."""
+    n = pos.shape[0]
+    rad = np.zeros(n)
+    rad[members] = radius[members]
+    acc = np.zeros((n, 3))
+    for i in range(n):
+        for j in range(i + 1, n):
+            big = max(rad[i], rad[j])
+            if big == 0.0:
+                continue
+            d = pos[i] - pos[j]
+            r = math.sqrt(d @ d)
+            s = switch(r, big, 2 * big)
+            f = s * 0.5 * (force_factor(r, h[i], kid) + force_factor(r, h[j], kid))
+            acc[i] -= mass[j] * f * d
+            acc[j] += mass[i] * f * d
+    return acc
+
+
+def test_switch_is_smooth_and_bounded():
+    r = np.linspace(0.0, 3.0, 3001)
+    s = np.array([switch(x, 1.0, 2.0) for x in r])
+    assert s[r <= 1.0].min() == 1.0 and s[r >= 2.0].max() == 0.0
+    assert np.all(np.diff(s) <= 0.0)
+    # S' and S'' vanish at both ends of the shell (no kick when a pair crosses it)
+    for edge in (1.0, 2.0):
+        for e in (1e-4, -1e-4):
+            assert abs(switch(edge + e, 1.0, 2.0) - switch(edge, 1.0, 2.0)) < 1e-10
+
+
+@pytest.mark.parametrize("kid", [0, 1])
+def test_near_field_gravity_of_a_subset_is_the_switched_pair_sum(kid):
+    # Members with their own radii, pairs of two members counted once, both sides of every
+    # pair: the sum equals the brute-force pair sum and conserves momentum to round-off.
+    rng = np.random.default_rng(7)
+    n = 500
+    pos = rng.normal(size=(n, 3)) * np.array([1.0, 0.6, 0.3])
+    mass = rng.uniform(0.5, 1.5, n) / n
+    h = rng.uniform(0.05, 0.3, n)
+    members = np.sort(rng.choice(n, 40, replace=False))
+    radius = np.zeros(n)
+    radius[members] = rng.uniform(0.1, 0.8, members.size)
+    radius[members[:4]] = 0.5   # ties between members
+    acc = np.zeros((n, 3))
+    subset_near_gravity(build_tree(pos), members, radius, pos, mass, h, kid, acc)
+    ref = _near_reference(pos, mass, h, kid, members, radius)
+    scale = np.abs(ref).max()
+    assert np.abs(acc - ref).max() < 1e-12 * scale
+    assert np.abs(mass @ acc).max() < 1e-14 * (mass @ np.abs(acc)).max()
+    # with radii beyond the cloud it is every pair with a member: the exact softened force
+    radius[members] = 100.0
+    acc = np.zeros((n, 3))
+    subset_near_gravity(build_tree(pos), members, radius, pos, mass, h, kid, acc)
+    full, _ = direct_gravity(pos, mass, h, kid)
+    assert np.abs(acc[members] - full[members]).max() < 1e-12 * np.abs(full).max()
+
+
+def test_near_field_gravity_refuses_a_member_without_radius():
+    pos = np.random.default_rng(1).normal(size=(50, 3))
+    with pytest.raises(ValueError, match="switching radius"):
+        subset_near_gravity(build_tree(pos), np.array([3, 4]), np.zeros(50), pos,
+                            np.ones(50), np.full(50, 0.1), 0, np.zeros((50, 3)))

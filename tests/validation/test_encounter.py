@@ -90,9 +90,10 @@ def test_step_floor_stops_with_a_crash_snapshot(scenes_dir, tmp_path):
 @pytest.mark.slow
 def test_substeps_cut_the_cost_of_gas_deep_in_the_bh_well(scenes_dir):
     # The BH starts inside the star: the gas around it needs steps ~10x shorter than the
-    # rest. With bh.subcycle the coupling and that gas's hydro pairs take the short
-    # substeps and everything else the SPH step; the full force evaluations (steps) drop
-    # several-fold while energy stays as well conserved and momentum exact.
+    # rest. With bh.subcycle the coupling, that gas's hydro pairs and the near field of its
+    # self-gravity take the short substeps and everything else the SPH step; the full force
+    # evaluations (steps) drop several-fold while energy stays as well conserved and
+    # momentum exact.
     sets = ["star.n_particles=300", "orbit.periastron=1.0", "orbit.separation=2.0",
             "run.t_end=1.0", "output.diagnostics_dt=0.1", "output.snapshot_dt=1000",
             "output.checkpoint_dt=1000"]
@@ -105,9 +106,10 @@ def test_substeps_cut_the_cost_of_gas_deep_in_the_bh_well(scenes_dir):
     assert np.max(on.diagnostics["n_sub"]) > 4
     assert np.all(off.diagnostics["n_sub"] == 1)
     assert on.state.steps < off.state.steps / 3, (on.state.steps, off.state.steps)
-    # measured: 153 vs 1396 steps, |dE/E| 1.5e-3 vs 7.2e-4 (the slow forces' error grows
-    # with the 9x longer step, the fast gas's does not)
-    assert de_on < 3.0 * de_off, (de_on, de_off)
+    # measured: 179 vs 1396 steps, |dE/E| 3.4e-4 vs 7.2e-4 (before the near-field
+    # self-gravity and the finer substeps (bh.substep_factor) came onto the substeps:
+    # 153 steps, 1.5e-3)
+    assert de_on < de_off, (de_on, de_off)
     # the same physics: the BH ends where it ends with one global step
     x_on, x_off = on.point_mass_state()["positions"][0], off.point_mass_state()["positions"][0]
     assert np.linalg.norm(x_on - x_off) < 0.02
