@@ -427,7 +427,10 @@ class Scene:
                 out.append(Stage("gravity.point_mass", "coupling",
                                  "softened gas <-> point-mass forces, Bridge kicks "
                                  "(Fujii et al. 2007)"
-                                 + (f"; they and the hydro pairs of up to the fastest "
+                                 + ("; they, the hydro pairs" + (
+                                    " and the near-field self-gravity" if self.gravity
+                                    is not None and self.gravity.self_gravity else "")
+                                    + " of up to the fastest "
                                     f"{self.subcycle_fraction:g} of the gas take substeps "
                                     "(r-RESPA, Tuckerman et al. 1992)" if self.subcycle
                                     else "")))
@@ -442,7 +445,8 @@ class Scene:
                            "(StarSmasher dt5, dt6)"
                            + ("; per particle: the step leaves out up to the fastest "
                               f"{self.subcycle_fraction:g} (as many as lower the work), the "
-                              "substep is their smallest" if self.subcycle else ""))
+                              "substep is their smallest, proximity limits x "
+                              f"{self.substep_factor:g}" if self.subcycle else ""))
             out.append(Stage("sph.timestep", "timestep", limits))
         if self.point_mass_kinds:
             out.append(Stage("nbody.ias15", "nbody",
