@@ -210,9 +210,9 @@ class Simulation:
         limit, with the proximity limits x bh.substep_factor. k (at most
         bh.subcycle_fraction N) minimises the estimated work per unit time,
         N / d_(k) + _FAST_COST k / d_sub, among the k whose step is at least twice the
-        shortest limit (k = 0 otherwise: one global step of the shortest limit). Without bh.subcycle or point
-        masses the step is the shortest limit and nothing is fast, and a star far from any
-        point mass runs exactly as with one global step."""
+        shortest limit (k = 0 otherwise: one global step of the shortest limit). Without
+        bh.subcycle or point masses the step is the shortest limit and nothing is fast, and a
+        star far from any point mass runs exactly as with one global step."""
         gas, st = self.state.gas, self.state
         d = (self.hydro.particle_timesteps(gas) if self.coupling is None else
              self.hydro.particle_timesteps(gas, gas.acc + gas.acc_pm))
