@@ -23,11 +23,22 @@ p = np.stack([d["px"], d["py"], d["pz"]], axis=1)
 s = read_snapshot(sorted((run / "snapshots").glob("snap_*.h5"))[0])
 scale = sum(np.sum(g["Masses"] * np.linalg.norm(g["Velocities"], axis=1))
             for g in (s["gas"], s["bh"], s["points"]) if g is not None)
-i = int(np.argmin(d["sep_core"]))
+# first periastron: the first minimum of sep_core (it falls from the start until then; a later
+# passage can come closer, and once the remnant has dissolved sep_core follows the BH's clump)
+sep = d["sep_core"]
+rising = np.flatnonzero(np.diff(sep) > 0.0)
+i = int(rising[0]) if rising.size else int(np.argmin(sep))
 print(f"t = {d['t'][-1]:g} after {int(d['steps'][-1])} steps (last dt {d['dt'][-1]:.2e})")
-print(f"first periastron: min sep_core = {d['sep_core'][i]:.3f} Rsun at t = {d['t'][i]:.2f} "
+print(f"first periastron: sep_core = {sep[i]:.3f} Rsun at t = {d['t'][i]:.2f} "
       f"(diagnostics every {d['t'][1] - d['t'][0]:g})")
+gone = np.flatnonzero(d["m_bound_star"] < 0.01 * d["m_bound_star"][0])
+if gone.size:
+    print(f"bound remnant first below 1% of the star at t = {d['t'][gone[0]]:.1f}")
 print(f"max |E/E0 - 1| = {np.max(np.abs(e / e[0] - 1)):.2e}")
+for t_mark in (10.0, 50.0, 100.0):
+    sel = d["t"] <= t_mark + 1e-9
+    if d["t"][-1] >= t_mark:
+        print(f"  to t = {t_mark:g}: {np.max(np.abs(e[sel] / e[0] - 1)):.2e}")
 print(f"max |p - p0| = {np.max(np.abs(p - p[0])):.2e} (scale sum m|v| = {scale:.3g}: "
       f"{np.max(np.abs(p - p[0])) / scale:.1e} of it)")
 print(f"bound to BH {d['m_bound_bh'][-1]:.3f}, to the remnant {d['m_bound_star'][-1]:.3f}, "
