@@ -31,7 +31,7 @@ import numba as nb
 import numpy as np
 
 from hybrid.gravity.softening import force_factor
-from hybrid.sph.neighbours import point_node_dist2
+from hybrid.sph.neighbours import box_candidates
 
 __all__ = ["switch", "subset_near_gravity"]
 
@@ -56,27 +56,26 @@ def _near(pos, mass, h, kid, members, r_in, perm, start, end, left, right, lo, h
           acc_p):
     nm = members.shape[0]
     n_items = acc_p.shape[0]
+    no_radii = np.zeros(1)
     for t in nb.prange(n_items):
         acc = acc_p[t]
         stack = np.empty(_STACK, np.int64)
+        cand = np.empty(64, np.int64)
         for q in range(t * nm // n_items, (t + 1) * nm // n_items):
             i = members[q]
             ri = r_in[i]
             r_out2 = 4.0 * ri * ri
             xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
             ax = ay = az = 0.0
-            sp = 1
-            stack[0] = 0
-            while sp > 0:
-                sp -= 1
-                node = stack[sp]
-                if point_node_dist2(xi, yi, zi, lo, hi, node, box) >= r_out2:
-                    continue
-                if left[node] >= 0:
-                    stack[sp] = right[node]
-                    stack[sp + 1] = left[node]
-                    sp += 2
-                    continue
+            # the leaves within the switch-off radius 2 R_i of the member
+            nc = box_candidates((xi, yi, zi), (0.0, 0.0, 0.0), 2.0 * ri, False, no_radii,
+                                left, right, lo, hi, box, cand, stack)
+            if nc > cand.shape[0]:
+                cand = np.empty(2 * nc, np.int64)
+                nc = box_candidates((xi, yi, zi), (0.0, 0.0, 0.0), 2.0 * ri, False,
+                                    no_radii, left, right, lo, hi, box, cand, stack)
+            for c in range(nc):
+                node = cand[c]
                 for k in range(start[node], end[node]):
                     j = perm[k]
                     # a pair's radius is the larger of its two (0 for a non-member), and the

@@ -27,7 +27,7 @@ import numpy as np
 from hybrid.sph.tree import Tree, node_hmax
 
 __all__ = ["neighbour_lists", "periodic_delta", "point_node_dist2", "leaf_candidates",
-           "gather", "leaf_nodes", "CHUNK_LEAVES"]
+           "box_candidates", "gather", "leaf_nodes", "CHUNK_LEAVES"]
 
 # Leaves per parallel work item: buffers are allocated once per chunk, not per leaf.
 CHUNK_LEAVES = 32
@@ -47,14 +47,13 @@ def periodic_delta(dx: float, period: float) -> float:
 
 
 @nb.njit(cache=True, inline="always")
-def _node_dist2(lo, hi, a, b, box):
-    """Squared distance between the bounding boxes of nodes a and b (minimum image)."""
+def _box_node_dist2(c, w, lo, hi, node, box):
+    """Squared distance between the box of centre c and half-widths w (3-tuples; a point
+    has w = 0) and the bounding box of node (minimum image)."""
     d2 = 0.0
     for d in range(3):
-        ca = 0.5 * (lo[a, d] + hi[a, d])
-        cb = 0.5 * (lo[b, d] + hi[b, d])
-        gap = (abs(periodic_delta(ca - cb, box[d])) - 0.5 * (hi[a, d] - lo[a, d])
-               - 0.5 * (hi[b, d] - lo[b, d]))
+        gap = (abs(periodic_delta(c[d] - 0.5 * (lo[node, d] + hi[node, d]), box[d])) - w[d]
+               - 0.5 * (hi[node, d] - lo[node, d]))
         if gap > 0.0:
             d2 += gap * gap
     return d2
@@ -74,10 +73,11 @@ def point_node_dist2(x, y, z, lo, hi, node, box):
 
 
 @nb.njit(cache=True)
-def leaf_candidates(leaf, reach, symmetric, rmax_node, left, right, lo, hi, box, cand, stack):
-    """Leaf nodes within reach of the box of node ``leaf`` (within max(reach,
-    rmax_node[node]) when symmetric). Stores up to cand.shape[0] of them in cand and returns
-    how many there are; a caller seeing a larger count grows cand and repeats."""
+def box_candidates(c, w, reach, symmetric, rmax_node, left, right, lo, hi, box, cand, stack):
+    """Leaf nodes within reach of the box of centre c and half-widths w (3-tuples; a point
+    has w = (0, 0, 0)), or within max(reach, rmax_node[node]) when symmetric. Stores up to
+    cand.shape[0] of them in cand and returns how many there are; a caller seeing a larger
+    count grows cand and repeats."""
     cap = cand.shape[0]
     count = 0
     sp = 1
@@ -88,7 +88,7 @@ def leaf_candidates(leaf, reach, symmetric, rmax_node, left, right, lo, hi, box,
         r = reach
         if symmetric and rmax_node[node] > r:
             r = rmax_node[node]
-        if _node_dist2(lo, hi, leaf, node, box) >= r * r:
+        if _box_node_dist2(c, w, lo, hi, node, box) >= r * r:
             continue
         if left[node] >= 0:
             stack[sp] = right[node]
@@ -99,6 +99,18 @@ def leaf_candidates(leaf, reach, symmetric, rmax_node, left, right, lo, hi, box,
             cand[count] = node
         count += 1
     return count
+
+
+@nb.njit(cache=True, inline="always")
+def leaf_candidates(leaf, reach, symmetric, rmax_node, left, right, lo, hi, box, cand, stack):
+    """Leaf nodes within reach of the box of node ``leaf`` (within max(reach,
+    rmax_node[node]) when symmetric): box_candidates on the leaf's box."""
+    c = (0.5 * (lo[leaf, 0] + hi[leaf, 0]), 0.5 * (lo[leaf, 1] + hi[leaf, 1]),
+         0.5 * (lo[leaf, 2] + hi[leaf, 2]))
+    w = (0.5 * (hi[leaf, 0] - lo[leaf, 0]), 0.5 * (hi[leaf, 1] - lo[leaf, 1]),
+         0.5 * (hi[leaf, 2] - lo[leaf, 2]))
+    return box_candidates(c, w, reach, symmetric, rmax_node, left, right, lo, hi, box, cand,
+                          stack)
 
 
 @nb.njit(cache=True, inline="always")
