@@ -4,7 +4,11 @@ steps starting at t = 0 (BH 10 Rsun away). The star is placed but not relaxed (r
 does not change the cost of a step). Target: <= 1/5 of StarSmasher's CPU build measured
 here (2 MPI ranks, direct gravity): 0.66 s/step at N = 2e4, 0.028 s/step at N = 3e3.
 
-    python benchmarks/coupled_step.py [--n 20000] [--steps 20]
+    python benchmarks/coupled_step.py [--n 20000] [--steps 20] [--set key=value ...]
+
+``--set`` overrides scene keys, e.g. StarSmasher's own SPH settings for a like-for-like
+comparison (its defaults: cubic spline, nnopt = 23, "almost 40 neighbours"):
+``--set sph.kernel=cubic_spline --set sph.n_neighbours=40``.
 """
 import argparse
 import statistics
@@ -24,10 +28,13 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=20000)
     ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="scene override (repeatable)")
     a = ap.parse_args()
     scene = hybrid.Scene.from_toml(SCENES / "thesis.toml", [
         f"star.n_particles={a.n}", "star.relax=false", "run.t_end=1000",
-        "output.diagnostics_dt=1000", "output.snapshot_dt=1000", "output.checkpoint_dt=1000"])
+        "output.diagnostics_dt=1000", "output.snapshot_dt=1000", "output.checkpoint_dt=1000",
+        *a.set])
     sim = hybrid.Simulation(scene)
     sim.step()  # compiles / loads every kernel, first forces
     stages = {"density": [], "hydro forces": [], "self-gravity": [], "coupling": [],
@@ -59,7 +66,8 @@ def main():
         stages["rest"].append(total - sum(timings.values()))
         stages["step"].append(total)
     print(f"coupled step, thesis scene, N = {sim.gas.n}, {numba.get_num_threads()} threads, "
-          f"median of {a.steps} steps:")
+          f"{scene.sph.kernel} with {scene.sph.n_neighbours} neighbours, median of {a.steps} "
+          "steps:")
     for k, v in stages.items():
         print(f"  {k:13s} {statistics.median(v) * 1e3:8.1f} ms")
     med = statistics.median(stages["step"])
