@@ -323,6 +323,12 @@ class Simulation:
         gas = self.state.gas
         self.hydro.sort_particles(gas)
         members = np.flatnonzero(gas.fast)
+        if members.size:
+            # the members' hydro neighbours (the other side of their pairs, du_fast != 0):
+            # their density is not summed on the substeps but drifted from its value now
+            # (Hydro.predict_density); their Balsara factors stay those of the full pass
+            nbrs = np.flatnonzero((gas.du_fast != 0.0) & ~gas.fast)
+            rho0, h0 = gas.rho[nbrs], gas.h[nbrs]
         half = 0.5 * dt
         gas.vel += half * gas.acc
         gas.u += half * gas.du
@@ -350,6 +356,7 @@ class Simulation:
                 gas.vel += 0.5 * h * (gas.acc_pm + gas.acc_fast) + lag * gas.acc
                 gas.u += 0.5 * h * gas.du_fast + lag * gas.du
                 np.maximum(gas.u, 0.0, out=gas.u)
+                self.hydro.predict_density(gas, nbrs, rho0, h0, (k + 1) * h)
                 self.hydro.subset(gas, members, gas.acc_fast, gas.du_fast)
                 self._near_gravity(members, gas.acc_fast)
                 gas.vel[:], gas.u[:] = v_k, u_k

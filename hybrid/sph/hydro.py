@@ -121,6 +121,23 @@ class Hydro:
                             self.visc, acc, du, vsig,
                             zeta=gas.zeta if self.self_gravity else None)
 
+    def predict_density(self, gas, idx: np.ndarray, rho0: np.ndarray, h0: np.ndarray,
+                        tau: float) -> None:
+        """Drift the density and h of the particles ``idx`` a time tau past the full pass
+        that gave them rho0, h0, by the rate of change of the summed density itself,
+        d rho_i / dt = (1 / Omega_i) sum_j m_j v_ij . grad_i W_ij(h_i) = -rho_i div v_i /
+        Omega_i (h_i following rho_i; Springel & Hernquist 2002 eq. 8, Price 2012 eq. 13):
+        rho = rho0 exp(-div v tau / Omega), h = h0 exp(div v tau / 3 Omega) (h ~ rho^-1/3,
+        clamped to [hfloor, hceiling]), then P and c_s from the EOS with the current u. For
+        particles whose density is not summed again but whose pairs are (the fast
+        particles' neighbours on the Bridge's substeps; Gadget-2 drifts its inactive
+        particles the same way, Springel 2005 sec. 5): with the values of the full pass
+        their pair terms would lag by O(tau)."""
+        dv = gas.divv[idx] * tau / gas.omega[idx]
+        gas.rho[idx] = rho0 * np.exp(-dv)
+        gas.h[idx] = np.clip(h0 * np.exp(dv / 3.0), self.p.hfloor, self.p.hceiling)
+        self.equation_of_state(gas, idx)
+
     def equation_of_state(self, gas, members: np.ndarray | None = None) -> None:
         """P and c_s from rho and u (of the members only, when given)."""
         if members is not None:

@@ -152,3 +152,41 @@ def test_subset_update_refits_and_matches_a_full_pass():
                  hy2.kid, 1.0, 2.0, True, 0, ref2.acc, ref2.du, np.empty(ref2.n))
     np.testing.assert_allclose(acc[m], ref2.acc[m], rtol=1e-12, atol=1e-14 * np.abs(acc).max())
     np.testing.assert_allclose(du[m], ref2.du[m], rtol=1e-12, atol=1e-14 * np.abs(du).max())
+
+
+def test_predicted_density_follows_the_continuity_equation():
+    # A disordered clump in the flow v = (gamma x^2, 0, 0) (compression and expansion that
+    # change along each path; x(t) = x0 / (1 - gamma x0 t)): the density and h drifted from
+    # one summation (Hydro.predict_density, used for the fast particles' neighbours on the
+    # Bridge's substeps) match a new summation at the moved positions to O(tau^2) particle
+    # by particle, far better than the stale values, and P follows through the EOS. The
+    # drift uses the summation's own rate, -rho div v / Omega, so the bias of the SPH div v
+    # estimator on a disordered set (0.88 of the flow's value in a homologous flow here)
+    # does not enter.
+    rng = np.random.default_rng(5)
+    pos = rng.normal(size=(3000, 3)) * np.array([1.0, 0.7, 0.5])
+    gamma = 0.3
+    vel = np.zeros_like(pos)
+    vel[:, 0] = gamma * pos[:, 0] ** 2
+    gas = GasState(pos=pos, vel=vel, mass=np.full(len(pos), 1.0 / len(pos)),
+                   u=np.full(len(pos), 1.0), h=np.full(len(pos), 0.2))
+    hy = Hydro(SPHParams(n_neighbours=64), None, get_units("iau"))
+    hy.compute(gas)
+    rho0, h0 = gas.rho.copy(), gas.h.copy()
+    inner = np.flatnonzero(np.linalg.norm(pos / np.array([1.0, 0.7, 0.5]), axis=1) < 1.0)
+    errors = []
+    for tau in (0.2, 0.1):
+        moved_pos = pos.copy()
+        moved_pos[:, 0] = pos[:, 0] / (1.0 - gamma * pos[:, 0] * tau)
+        moved = GasState(pos=moved_pos, vel=vel, mass=gas.mass, u=gas.u, h=h0.copy())
+        hy.compute(moved)
+        pred = gas.copy()
+        hy.predict_density(pred, inner, rho0[inner], h0[inner], tau)
+        err = np.abs(pred.rho[inner] / moved.rho[inner] - 1.0)
+        stale = np.abs(rho0[inner] / moved.rho[inner] - 1.0)
+        assert np.median(err) < 0.1 * np.median(stale)
+        assert np.median(np.abs(pred.h[inner] / moved.h[inner] - 1.0)) < 0.1 * np.median(stale)
+        assert np.allclose(pred.pressure[inner], (2.0 / 3.0) * pred.rho[inner] * gas.u[inner],
+                           rtol=1e-12)
+        errors.append(np.median(err))
+    assert errors[0] / errors[1] > 3.0, "the drift's error is second order in tau"
