@@ -32,12 +32,17 @@ __all__ = ["compute_density", "h_from_density"]
 # errors of tests/validation/test_energy_convergence.py agree with those at 1e-10 to 7
 # digits.
 _TOL = 1e-6
-# First-round search radius / current kernel radius: h moves by a few per cent per step.
-_MARGIN = 1.1
+# First-round search radius / current kernel radius: h moves by well under 5% per step
+# (the Courant limit), and the few particles whose h outgrows it are redone alone. 1.05
+# instead of 1.1 gathers 13% fewer candidates: density pass 115 -> 104 ms (thesis scene,
+# N = 2e4, C4 with 128 neighbours), 448 -> 417 ms (Sedov 97k, C4 128), unchanged with the
+# cubic spline at 58 neighbours (benchmarks/coupled_step.py, sph_throughput.py, sixth
+# session, interleaved medians).
+_MARGIN = 1.05
 
 
 @nb.njit(cache=True, inline="always")
-def _solve_h(h0, mi, rb, mb, m, c, hmax, kid):
+def _solve_h(h0, mi, rb, mb, m, c, hmax, kid, tol):
     """Newton-Raphson for rho(h) = m_i c / h^3 with a bisection bracket.
 
     Returns (h, converged, rho, drho/dh); rho and drho/dh are the sums at the returned h when
@@ -67,14 +72,14 @@ def _solve_h(h0, mi, rb, mb, m, c, hmax, kid):
         df = d_s + 3.0 * rho_h / hi
         if df > 0.0:
             step = f / df
-            if abs(step) < _TOL * hi:
+            if abs(step) < tol * hi:
                 return hi, True, r_s, d_s
             hn = hi - step
         else:
             hn = -1.0
         if not (lo_b < hn < hi_b):
             hn = 0.5 * (lo_b + hi_b)  # Newton left the bracket: bisect
-            if hi_b - lo_b < _TOL * hi:
+            if hi_b - lo_b < tol * hi:
                 return hn, True, -1.0, 0.0
         hi = hn
     return hi, False, -1.0, 0.0
@@ -94,7 +99,7 @@ def _grow(rb, mb, jb):
 @nb.njit(cache=True, parallel=True)
 def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, left, right,
                   lo, hi, box, kid, n_ngb, hfloor, hceiling, rho, omega, divv, curlv,
-                  want_zeta, zeta):
+                  want_zeta, zeta, tol):
     """One round over the leaves holding pending particles: solve h_i with the neighbours
     within search[i]; pending[i] stays True when the solution needs a longer reach."""
     nl = leaves.shape[0]
@@ -141,7 +146,7 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                             jb[m] = j
                             m += 1
                 hmax = 0.5 * search[i]
-                hs, conv, r_s, d_s = _solve_h(h[i], mass[i], rb, mb, m, c, hmax, kid)
+                hs, conv, r_s, d_s = _solve_h(h[i], mass[i], rb, mb, m, c, hmax, kid, tol)
                 clamped = False
                 if hs < hfloor:
                     hs, clamped = hfloor, True
@@ -207,18 +212,20 @@ def h_from_density(mass, rho, n_ngb):
 
 
 def compute_density(pos, mass, h, *, kid, n_ngb, hfloor=0.0, hceiling=math.inf, box=None,
-                    tree=None, vel=None, zeta=None, max_rounds=12, active=None, out=None):
+                    tree=None, vel=None, zeta=None, max_rounds=12, active=None, out=None,
+                    tol=_TOL):
     """Update h in place and return (rho, omega, divv, curlv, tree).
 
     pos (N, 3); mass, h (N,); vel (N, 3) or None (then div v = curl v = 0); zeta (N,) or
     None: when given, filled with the softening grad-h terms of self-gravity. The first round
-    searches 1.1 x the current kernel radius (h changes by a few per cent per step); particles
+    searches 1.05 x the current kernel radius (h changes by well under 5% per step); particles
     whose h grows beyond their reach are redone alone with a 1.6x longer one.
 
     ``active`` (bool (N,)) limits the pass to those particles (their neighbours are all
     particles, at their current positions); ``out`` = (rho, omega, divv, curlv) arrays to
     update in place at the active particles (the others keep their values). ``tree`` may be
-    a refitted one (hybrid.sph.tree.refit_tree).
+    a refitted one (hybrid.sph.tree.refit_tree). ``tol``: Newton stops when its step is
+    below tol h (default 1e-6, see _TOL; finite-difference checks of h(rho) need less).
     """
     box = np.zeros(3) if box is None else np.asarray(box, np.float64)
     tree = build_tree(pos) if tree is None else tree
@@ -237,7 +244,7 @@ def compute_density(pos, mass, h, *, kid, n_ngb, hfloor=0.0, hceiling=math.inf, 
         _density_pass(pos, vel, mass, h, search, pending, leaves, tree.perm, tree.start,
                       tree.end, tree.left, tree.right, tree.lo, tree.hi, box, kid,
                       float(n_ngb), float(hfloor), float(h_cap), rho, omega, divv, curlv,
-                      zeta is not None, zeta if zeta is not None else rho)
+                      zeta is not None, zeta if zeta is not None else rho, float(tol))
         if not pending.any():
             return rho, omega, divv, curlv, tree
         # grow the reach only where needed; finished particles are not revisited

@@ -101,8 +101,10 @@ def test_softening_grad_h_terms_conserve_energy():
     m = np.full(n, 1.0 / n)
 
     def e_pot(p):
+        # h converged far below the shift eps, so the difference quotient sees h(rho) and
+        # not where the solver stopped
         h = np.full(n, 0.2)
-        compute_density(p, m, h, kid=0, n_ngb=64)
+        compute_density(p, m, h, kid=0, n_ngb=64, tol=1e-13)
         acc, phi = direct_gravity(p, m, h, 0)
         return 0.5 * np.sum(m * phi), acc
 
@@ -110,7 +112,7 @@ def test_softening_grad_h_terms_conserve_energy():
     eps = 1e-6
     rate = (e_pot(pos + eps * vel)[0] - e_pot(pos - eps * vel)[0]) / (2 * eps)
     h, zeta = np.full(n, 0.2), np.zeros(n)
-    rho, om, dv, cv, tree = compute_density(pos, m, h, kid=0, n_ngb=64, zeta=zeta)
+    rho, om, dv, cv, tree = compute_density(pos, m, h, kid=0, n_ngb=64, zeta=zeta, tol=1e-13)
     a_zeta, du, vs = np.zeros((n, 3)), np.zeros(n), np.zeros(n)
     zero = np.zeros(n)
     hydro_forces(tree, pos, vel, m, h, rho, om, zero, zero, dv, cv, np.zeros(3), 0, 0.0, 0.0,
