@@ -31,7 +31,7 @@ import numba as nb
 import numpy as np
 
 from hybrid.gravity.softening import force_factor
-from hybrid.sph.neighbours import box_candidates
+from hybrid.sph.neighbours import gather_box
 
 __all__ = ["switch", "subset_near_gravity"]
 
@@ -68,12 +68,8 @@ def _near(pos, mass, h, kid, members, r_in, perm, start, end, left, right, lo, h
             xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
             ax = ay = az = 0.0
             # the leaves within the switch-off radius 2 R_i of the member
-            nc = box_candidates((xi, yi, zi), (0.0, 0.0, 0.0), 2.0 * ri, False, no_radii,
-                                left, right, lo, hi, box, cand, stack)
-            if nc > cand.shape[0]:
-                cand = np.empty(2 * nc, np.int64)
-                nc = box_candidates((xi, yi, zi), (0.0, 0.0, 0.0), 2.0 * ri, False,
-                                    no_radii, left, right, lo, hi, box, cand, stack)
+            cand, nc = gather_box((xi, yi, zi), (0.0, 0.0, 0.0), 2.0 * ri, False, no_radii,
+                                  left, right, lo, hi, box, cand, stack)
             for c in range(nc):
                 node = cand[c]
                 for k in range(start[node], end[node]):

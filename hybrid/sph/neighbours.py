@@ -27,7 +27,7 @@ import numpy as np
 from hybrid.sph.tree import Tree, node_hmax
 
 __all__ = ["neighbour_lists", "periodic_delta", "point_node_dist2", "leaf_candidates",
-           "box_candidates", "gather", "leaf_nodes", "CHUNK_LEAVES"]
+           "box_candidates", "gather", "gather_box", "leaf_nodes", "CHUNK_LEAVES"]
 
 # Leaves per parallel work item: buffers are allocated once per chunk, not per leaf.
 CHUNK_LEAVES = 32
@@ -61,15 +61,9 @@ def _box_node_dist2(c, w, lo, hi, node, box):
 
 @nb.njit(cache=True, inline="always")
 def point_node_dist2(x, y, z, lo, hi, node, box):
-    """Squared distance from the point (x, y, z) to the bounding box of node (minimum image)."""
-    d2 = 0.0
-    for d in range(3):
-        xd = x if d == 0 else (y if d == 1 else z)
-        gap = (abs(periodic_delta(xd - 0.5 * (lo[node, d] + hi[node, d]), box[d]))
-               - 0.5 * (hi[node, d] - lo[node, d]))
-        if gap > 0.0:
-            d2 += gap * gap
-    return d2
+    """Squared distance from the point (x, y, z) to the bounding box of node (minimum image):
+    a box of zero width."""
+    return _box_node_dist2((x, y, z), (0.0, 0.0, 0.0), lo, hi, node, box)
 
 
 @nb.njit(cache=True)
@@ -101,28 +95,43 @@ def box_candidates(c, w, reach, symmetric, rmax_node, left, right, lo, hi, box, 
     return count
 
 
-@nb.njit(cache=True, inline="always")
-def leaf_candidates(leaf, reach, symmetric, rmax_node, left, right, lo, hi, box, cand, stack):
-    """Leaf nodes within reach of the box of node ``leaf`` (within max(reach,
-    rmax_node[node]) when symmetric): box_candidates on the leaf's box."""
+@nb.njit(cache=True)
+def _leaf_box(leaf, lo, hi):
+    """Centre and half-widths (3-tuples) of node ``leaf``'s bounding box."""
     c = (0.5 * (lo[leaf, 0] + hi[leaf, 0]), 0.5 * (lo[leaf, 1] + hi[leaf, 1]),
          0.5 * (lo[leaf, 2] + hi[leaf, 2]))
     w = (0.5 * (hi[leaf, 0] - lo[leaf, 0]), 0.5 * (hi[leaf, 1] - lo[leaf, 1]),
          0.5 * (hi[leaf, 2] - lo[leaf, 2]))
+    return c, w
+
+
+@nb.njit(cache=True, inline="always")
+def leaf_candidates(leaf, reach, symmetric, rmax_node, left, right, lo, hi, box, cand, stack):
+    """Leaf nodes within reach of the box of node ``leaf`` (within max(reach,
+    rmax_node[node]) when symmetric): box_candidates on the leaf's box."""
+    c, w = _leaf_box(leaf, lo, hi)
     return box_candidates(c, w, reach, symmetric, rmax_node, left, right, lo, hi, box, cand,
                           stack)
 
 
 @nb.njit(cache=True, inline="always")
-def gather(leaf, reach, symmetric, rmax_node, left, right, lo, hi, box, cand, stack):
-    """leaf_candidates with the buffer grown as needed: returns (cand, count)."""
-    nc = leaf_candidates(leaf, reach, symmetric, rmax_node, left, right, lo, hi, box, cand,
-                         stack)
+def gather_box(c, w, reach, symmetric, rmax_node, left, right, lo, hi, box, cand, stack):
+    """box_candidates with the buffer grown as needed: returns (cand, count)."""
+    nc = box_candidates(c, w, reach, symmetric, rmax_node, left, right, lo, hi, box, cand,
+                        stack)
     if nc > cand.shape[0]:
         cand = np.empty(2 * nc, np.int64)
-        nc = leaf_candidates(leaf, reach, symmetric, rmax_node, left, right, lo, hi, box,
-                             cand, stack)
+        nc = box_candidates(c, w, reach, symmetric, rmax_node, left, right, lo, hi, box,
+                            cand, stack)
     return cand, nc
+
+
+@nb.njit(cache=True, inline="always")
+def gather(leaf, reach, symmetric, rmax_node, left, right, lo, hi, box, cand, stack):
+    """leaf_candidates with the buffer grown as needed: returns (cand, count)."""
+    c, w = _leaf_box(leaf, lo, hi)
+    return gather_box(c, w, reach, symmetric, rmax_node, left, right, lo, hi, box, cand,
+                      stack)
 
 
 def leaf_nodes(tree: Tree) -> np.ndarray:
