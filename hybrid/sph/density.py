@@ -50,6 +50,11 @@ def _solve_h(h0, mi, rb, mb, m, c, hmax, kid, tol):
     at), and -1 after a bisection exit (the caller then sums again)."""
     hi = min(h0, hmax)
     lo_b, hi_b = 0.0, hmax
+    # Newton converges quadratically: after a step of s h the residual is ~ (f''/2f') s^2 h
+    # ~ s^2 h (the kernels' rho(h) bends on the scale h), so a step below 0.3 sqrt(tol) h
+    # lands within ~0.1 tol h of the root and is taken without summing again to confirm it
+    # (the caller sums rho and Omega at the new h in its div v loop)
+    one_step = 0.3 * math.sqrt(tol)
     for _ in range(60):
         # rho = H^-3 sum m w(s), d rho/dh = -(3 rho + H^-3 sum m s w'(s)) / h, s = r / H,
         # H = 2h (the kernels' dW/dh identity); one multiply per entry, no divisions
@@ -75,6 +80,8 @@ def _solve_h(h0, mi, rb, mb, m, c, hmax, kid, tol):
             if abs(step) < tol * hi:
                 return hi, True, r_s, d_s
             hn = hi - step
+            if abs(step) < one_step * hi and lo_b < hn < hi_b:
+                return hn, True, -1.0, 0.0
         else:
             hn = -1.0
         if not (lo_b < hn < hi_b):

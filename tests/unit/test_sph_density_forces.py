@@ -45,6 +45,28 @@ def test_limited_h_clamps_to_floor_and_ceiling():
         assert np.all(omega == 1.0), "a clamped h does not follow rho: Omega = 1"
 
 
+@pytest.mark.parametrize("start", [1.0 + 3e-5, 1.0 - 2e-4, 0.5, 2.0])
+def test_h_solution_meets_the_tolerance_from_near_and_far_starts(start):
+    # starts near the root end with a Newton step taken without a confirming sum (the pass
+    # sums rho and Omega at the new h afterwards); far ones iterate: both land within the
+    # tolerance of the root, with rho and Omega the sums at the returned h
+    gas = _random_gas(n=800)
+    h_ref = gas.h.copy()
+    rho0, omega0, *_ = compute_density(gas.pos, gas.mass, h_ref, kid=KID, n_ngb=N_NGB,
+                                       tol=1e-12)
+    h = h_ref * start
+    rho, omega, *_ = compute_density(gas.pos, gas.mass, h, kid=KID, n_ngb=N_NGB)
+    # within the tolerance (1e-6) of the root found at 1e-12
+    assert np.max(np.abs(h / h_ref - 1.0)) < 1e-6
+    # the sums belong to the returned h: re-summing there (h held, tol reached at once)
+    # gives the same values
+    h2 = h.copy()
+    rho2, omega2, *_ = compute_density(gas.pos, gas.mass, h2, kid=KID, n_ngb=N_NGB, tol=1e-3)
+    assert np.array_equal(h2, h)
+    np.testing.assert_allclose(rho, rho2, rtol=1e-13)
+    np.testing.assert_allclose(omega, omega2, rtol=1e-12)
+
+
 def _random_gas(seed=3, n=600):
     rng = np.random.default_rng(seed)
     pos = rng.normal(size=(n, 3)) * np.array([1.0, 0.6, 0.4])
