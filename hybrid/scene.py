@@ -162,7 +162,14 @@ class EOSParams:
 @dataclass
 class GravityParams:
     self_gravity: bool = _p(True, "gas self-gravity (Barnes-Hut tree)")
-    theta: float = _p(0.5, "tree opening angle", lo=0.0, hi=1.5)
+    theta: float = _p(0.5, "tree opening angle (the geometric criterion, and the first pass "
+                      "of the relative one)", lo=0.0, hi=1.5)
+    opening: str = _p("relative", "tree opening criterion: 'relative' (node error below "
+                      "alpha |a|, Springel 2005 eq. 18) or 'geometric' (b_max < theta d)",
+                      choices=("relative", "geometric"))
+    alpha: float = _p(1e-3, "tolerance of the relative opening criterion (median force "
+                      "error ~6e-4, 99th percentile ~1.5e-3 on the thesis star)", lo=0.0,
+                      lo_open=True, hi=0.1)
     quadrupole: bool = _p(True, "add node quadrupoles to the monopoles (RMS force error "
                           "~3e-4 instead of ~2e-3 at theta 0.5)")
     method: str = _p("tree", "'tree' (Barnes-Hut) or 'direct' (O(N^2) summation, the "
@@ -414,8 +421,10 @@ class Scene:
             if self.gravity is not None and self.gravity.self_gravity:
                 g = self.gravity
                 if g.method == "tree":
+                    mac = (f"relative opening alpha={g.alpha:g} (Springel 2005)"
+                           if g.opening == "relative" else f"theta={g.theta:g}")
                     out.append(Stage("gravity.tree", "self_gravity",
-                                     f"Barnes-Hut tree, theta={g.theta:g}, "
+                                     f"Barnes-Hut tree, {mac}, "
                                      + ("quadrupole" if g.quadrupole else "monopole")
                                      + ", kernel-softened (Barnes & Hut 1986; "
                                      "Price & Monaghan 2007)"))

@@ -49,6 +49,8 @@ class GasState:
     divv: np.ndarray = None
     curlv: np.ndarray = None
     zeta: np.ndarray = None        # softening grad-h term zeta_i (Price & Monaghan 2007 eq. 27)
+    g_ref: np.ndarray = None       # |a| of the last self-gravity pass (the tree's relative
+                                   # opening criterion; 0 before the first)
 
     def __post_init__(self):
         def f64(a):
@@ -62,7 +64,7 @@ class GasState:
         self.u = f64(np.broadcast_to(self.u, (n,)))
         self.h = f64(np.broadcast_to(self.h, (n,)))
         for name in ("rho", "du", "du_fast", "r_switch", "du_fb", "pot", "omega", "pressure", "cs", "divv", "curlv",
-                     "zeta"):
+                     "zeta", "g_ref"):
             a = getattr(self, name)
             setattr(self, name, np.zeros(n) if a is None else f64(np.broadcast_to(a, (n,))))
         self.mu = np.full(n, 0.62) if self.mu is None else f64(np.broadcast_to(self.mu, (n,)))
@@ -81,7 +83,7 @@ class GasState:
 
     # Arrays a restart needs; the rest are recomputed from these by one force evaluation.
     RESTART = ("pos", "vel", "mass", "u", "h", "mu", "ids", "acc", "acc_fast", "acc_pm", "du",
-               "du_fast", "fast", "r_switch", "du_fb", "rho")
+               "du_fast", "fast", "r_switch", "du_fb", "rho", "g_ref")
 
     def reorder(self, order: np.ndarray) -> None:
         """Permute every per-particle array by ``order`` (IDs travel with the particles)."""

@@ -24,8 +24,14 @@ class SelfGravity:
         if self.p.method == "direct" or tree is None:
             acc, pot = direct_gravity(gas.pos, gas.mass, gas.h, self.kid)
         else:
+            # the relative criterion compares with each particle's |a| of the last pass (the
+            # first pass, with none yet, opens by angle)
+            relative = self.p.opening == "relative" and bool(np.all(gas.g_ref > 0.0))
             acc, pot = tree_gravity(tree, gas.pos, gas.mass, gas.h, self.kid,
-                                    float(self.p.theta), bool(self.p.quadrupole))
+                                    float(self.p.theta), bool(self.p.quadrupole),
+                                    alpha=float(self.p.alpha) if relative else 0.0,
+                                    a_ref=gas.g_ref if relative else None)
+        gas.g_ref = np.sqrt(np.einsum("ij,ij->i", acc, acc))
         if self.p.method == "tree" and self.p.zero_net_force:
             # The tree's forces are not pairwise antisymmetric, so their mass-weighted sum
             # (zero for exact gravity) is the walk's error, ~1e-4 of sum m |a| per step; it

@@ -6,11 +6,23 @@ the traceless quadrupole Q_ab = sum m (3 x_a x_b - r^2 delta_ab) about the centr
 distance from the centre of mass to a corner of the node's box.
 
 The walk is done once per leaf (a group of <= LEAF particles; Barnes 1990): a node is
-accepted for the whole group when b_max < theta d_min, with d_min the distance from its centre
-of mass to the group's box (the Salmon & Warren 1994 form of the opening angle, safe when the
-centre of mass sits in a corner), and when d_min exceeds both kernel radii 2 h_max (so the
-multipole is exact Newtonian gravity: no softened particle is approximated). Accepted nodes
-act on each particle through
+accepted for the whole group when d_min, the distance from its centre of mass to the group's
+box, exceeds both kernel radii 2 h_max (so the multipole is exact Newtonian gravity: no
+softened particle is approximated) and passes the opening criterion, one of
+
+* geometric: b_max < theta d_min (the Salmon & Warren 1994 form of the opening angle, safe
+  when the centre of mass sits in a corner);
+* relative: G M b_max^3 / d_min^5 < alpha |a_ref| and b_max < d_min. The left side is the
+  size of the first term a quadrupole expansion drops (the octupole), so each node's error is
+  held to a fraction alpha of the group's acceleration |a_ref| (the smallest of its
+  particles' |a| on the last pass): Springel 2005 (MNRAS 364, 1105) eq. 18, the relative
+  criterion of Gadget-2, written for its monopole error M l^2 / r^4, here one order higher.
+  b_max < d_min keeps the group outside the node's sphere, where the expansion converges.
+  Far from the bulk (|a| large) it accepts nodes the opening angle rejects, near a star's
+  centre (|a| -> 0) it opens more: at the same median error it gives a far smaller error
+  tail for fewer interactions (docs/performance.md).
+
+Accepted nodes act on each particle through
 
     phi = -G [M / r + r.Q.r / (2 r^5)],   a = -G M r / r^3 + G [Q.r / r^5 - 5/2 (r.Q.r) r / r^7]
 
@@ -95,9 +107,25 @@ def _add_quad(quad, node, m, x, y, z):
     quad[node, 5] += m * (3.0 * z * z - r2)
 
 
+@nb.njit(cache=True, inline="always")
+def _accept(node, d2, soft, theta, alpha, a_ref, mn, bmax):
+    """The opening test of a node at squared distance d2 (see the module docstring):
+    alpha > 0 is the relative criterion with reference acceleration a_ref, else the
+    geometric one with angle theta; soft is the larger kernel radius involved."""
+    if d2 <= soft * soft:
+        return False
+    b2 = bmax[node] * bmax[node]
+    if alpha > 0.0:
+        # (M b^3)^2 < (alpha |a| d^5)^2, no square roots
+        mb3 = mn[node] * b2 * bmax[node]
+        ad = alpha * a_ref * d2 * d2
+        return b2 < d2 and mb3 * mb3 < ad * ad * d2
+    return b2 < theta * theta * d2
+
+
 @nb.njit(cache=True)
-def _interaction_lists(leaf, theta, h_leaf, left, right, lo, hi, com, hmax, bmax, far, near,
-                       stack, box0):
+def _interaction_lists(leaf, theta, alpha, a_leaf, h_leaf, left, right, lo, hi, mn, com, hmax,
+                       bmax, far, near, stack, box0):
     """Fill far (accepted nodes) and near (leaves to sum directly) for one group; returns
     (n_far, n_near), which may exceed the buffers (the caller grows them and repeats)."""
     nf = 0
@@ -109,7 +137,7 @@ def _interaction_lists(leaf, theta, h_leaf, left, right, lo, hi, com, hmax, bmax
         node = stack[sp]
         d2 = point_node_dist2(com[node, 0], com[node, 1], com[node, 2], lo, hi, leaf, box0)
         soft = 2.0 * max(hmax[node], h_leaf)
-        if node != leaf and bmax[node] * bmax[node] < theta * theta * d2 and d2 > soft * soft:
+        if node != leaf and _accept(node, d2, soft, theta, alpha, a_leaf, mn, bmax):
             if nf < far.shape[0]:
                 far[nf] = node
             nf += 1
@@ -188,8 +216,8 @@ def _gather_group(far, nf, near, nn, mn, com, quad, quadrupole, perm, start, end
 # thread at N = 2e4, results within 4e-15 of the strict-IEEE walk); each particle's sums
 # still run in a fixed order on one thread, so they do not depend on the thread count.
 @nb.njit(cache=True, parallel=True, fastmath=True)
-def _walk(pos, mass, h, kid, theta, quadrupole, leaves, perm, start, end, left, right, lo, hi,
-          mn, com, quad, hmax, bmax, acc, pot):
+def _walk(pos, mass, h, kid, theta, alpha, a_ref, quadrupole, leaves, perm, start, end, left,
+          right, lo, hi, mn, com, quad, hmax, bmax, acc, pot):
     nl = leaves.shape[0]
     n_chunks = (nl + CHUNK_LEAVES - 1) // CHUNK_LEAVES
     for ch in nb.prange(n_chunks):
@@ -203,13 +231,17 @@ def _walk(pos, mass, h, kid, theta, quadrupole, leaves, perm, start, end, left, 
         box0 = np.zeros(3)  # gravity is not periodic
         for li in range(ch * CHUNK_LEAVES, min(nl, (ch + 1) * CHUNK_LEAVES)):
             leaf = leaves[li]
-            nf, nn = _interaction_lists(leaf, theta, hmax[leaf], left, right, lo, hi, com,
-                                        hmax, bmax, far, near, stack, box0)
+            a_leaf = np.inf
+            for k in range(start[leaf], end[leaf]):
+                a_leaf = min(a_leaf, a_ref[perm[k]])
+            nf, nn = _interaction_lists(leaf, theta, alpha, a_leaf, hmax[leaf], left, right,
+                                        lo, hi, mn, com, hmax, bmax, far, near, stack, box0)
             if nf > far.shape[0] or nn > near.shape[0]:
                 far = np.empty(2 * max(nf, far.shape[0]), np.int64)
                 near = np.empty(2 * max(nn, near.shape[0]), np.int64)
-                nf, nn = _interaction_lists(leaf, theta, hmax[leaf], left, right, lo, hi,
-                                            com, hmax, bmax, far, near, stack, box0)
+                nf, nn = _interaction_lists(leaf, theta, alpha, a_leaf, hmax[leaf], left,
+                                            right, lo, hi, mn, com, hmax, bmax, far, near,
+                                            stack, box0)
             if nf > fb.shape[1]:
                 fb = np.empty((10, 2 * nf))
             if nn + 1 > noff.shape[0]:
@@ -257,8 +289,8 @@ def _walk(pos, mass, h, kid, theta, quadrupole, leaves, perm, start, end, left, 
                     dz = z - com[node, 2]
                     d2 = dx * dx + dy * dy + dz * dz
                     soft = 2.0 * max(hi_, hmax[node])
-                    if node != leaf and bmax[node] * bmax[node] < theta * theta * d2 \
-                            and d2 > soft * soft:
+                    if node != leaf and _accept(node, d2, soft, theta, alpha, a_ref[i], mn,
+                                                bmax):
                         fx, fy, fz, fp = _multipole(x, y, z, node, mn, com, quad, quadrupole)
                         ax += fx
                         ay += fy
@@ -295,17 +327,28 @@ def _walk(pos, mass, h, kid, theta, quadrupole, leaves, perm, start, end, left, 
 
 
 def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: bool = True,
-                 G: float = 1.0):
+                 G: float = 1.0, alpha: float = 0.0, a_ref=None):
     """Softened self-gravity on ``tree`` (built on pos): accelerations (N, 3) and potentials
-    (N,), with E_pot = 1/2 sum m_i phi_i."""
+    (N,), with E_pot = 1/2 sum m_i phi_i.
+
+    Opening criterion: geometric with angle ``theta`` (default), or, with alpha > 0 and
+    ``a_ref`` (N,) (each particle's |a| from a recent pass, > 0, in G = 1 units), the relative
+    criterion with tolerance alpha (module docstring)."""
     pos = np.ascontiguousarray(pos, np.float64)
     mass = np.ascontiguousarray(mass, np.float64)
     h = np.ascontiguousarray(h, np.float64)
     mn, com, quad, hmax, bmax = node_moments(pos, mass, h, tree.perm, tree.start, tree.end,
                                              tree.left, tree.right, tree.lo, tree.hi)
     n = pos.shape[0]
+    if alpha > 0.0:
+        if a_ref is None or not np.all(np.asarray(a_ref) > 0.0):
+            raise ValueError("the relative opening criterion needs a_ref > 0 at every particle")
+        a_ref = np.ascontiguousarray(a_ref, np.float64) / G  # the walk works in G = 1
+    else:
+        alpha, a_ref = 0.0, np.zeros(n)  # read, not used
     acc, pot = np.zeros((n, 3)), np.zeros(n)
-    _walk(pos, mass, h, int(kid), float(theta), bool(quadrupole), leaf_nodes(tree),
+    _walk(pos, mass, h, int(kid), float(theta), float(alpha), a_ref, bool(quadrupole),
+          leaf_nodes(tree),
           tree.perm, tree.start, tree.end, tree.left, tree.right, tree.lo, tree.hi, mn, com,
           quad, hmax, bmax, acc, pot)
     if G != 1.0:

@@ -74,6 +74,52 @@ def test_tree_matches_direct_summation_at_default_theta():
     assert rms < rms_m
 
 
+def test_relative_opening_criterion_converges_to_direct_summation():
+    # the relative criterion holds each node's dropped (octupole) term below alpha |a_ref|:
+    # the whole error distribution follows alpha down to direct summation
+    pos, mass, h = _star_like(8000)
+    tree = build_tree(pos)
+    a0, p0 = direct_gravity(pos, mass, h, 0)
+    g0 = np.linalg.norm(a0, axis=1)
+    # a_ref as the gravity stage gives it: |a| of an earlier (here: geometric) pass
+    a_geo, _ = tree_gravity(tree, pos, mass, h, 0)
+    a_ref = np.linalg.norm(a_geo, axis=1)
+    rms_last = np.inf
+    for alpha in (1e-2, 1e-3, 1e-4, 1e-6):
+        a, p = tree_gravity(tree, pos, mass, h, 0, alpha=alpha, a_ref=a_ref)
+        err = np.linalg.norm(a - a0, axis=1) / g0
+        rms = np.sqrt(np.mean(err**2))
+        assert err.max() < 10 * alpha, f"alpha {alpha}: max error {err.max():.2e}"
+        assert rms < 0.5 * rms_last
+        rms_last = rms
+        if alpha == 1e-3:  # the scene default: as accurate as theta = 0.5 (rms <= 2e-3)
+            assert rms <= 2e-3
+            assert 0.5 * np.sum(mass * p) == pytest.approx(0.5 * np.sum(mass * p0), rel=1e-3)
+    with pytest.raises(ValueError, match="a_ref"):
+        tree_gravity(tree, pos, mass, h, 0, alpha=1e-3)
+
+
+def test_gravity_stage_opens_by_angle_first_then_relative():
+    from hybrid.gravity.stage import SelfGravity
+    from hybrid.scene import GravityParams
+    from hybrid.state import GasState
+
+    pos, mass, h = _star_like(3000)
+    gas = GasState(pos=pos, vel=np.zeros_like(pos), mass=mass, u=np.ones(len(mass)), h=h)
+    stage = SelfGravity(GravityParams(zero_net_force=False), 0)
+    tree = build_tree(pos)
+    stage.compute(gas, tree)  # no |a| yet: the opening angle
+    a_geo, _ = tree_gravity(tree, pos, mass, h, 0)
+    assert np.array_equal(gas.acc, a_geo)
+    np.testing.assert_allclose(gas.g_ref, np.linalg.norm(a_geo, axis=1), rtol=1e-14)
+    g_ref = gas.g_ref.copy()
+    gas.acc[:] = 0.0
+    stage.compute(gas, tree)  # now relative to the last pass's |a|
+    a_rel, _ = tree_gravity(tree, pos, mass, h, 0, alpha=1e-3, a_ref=g_ref)
+    assert np.array_equal(gas.acc, a_rel)
+    assert not np.array_equal(a_rel, a_geo)
+
+
 def test_uniform_sphere_potential_energy():
     # uniform sphere M = R = 1: E_pot = -3/5 G M^2 / R
     rng = np.random.default_rng(7)

@@ -1,0 +1,68 @@
+"""What tree-gravity accuracy costs: the geometric opening angle against the relative
+criterion (hybrid.gravity.tree), force errors against direct summation and the walk's time,
+on a stretch-mapped n = 3 polytrope of the thesis star (8 Msun, 3.821 Rsun) softened by its
+SPH smoothing lengths.
+
+    python benchmarks/gravity_opening.py [--n 20000] [--kernel cubic_spline] [--ngb 40]
+
+The relative criterion's reference |a| is taken from a geometric (theta 0.5) pass, as the
+gravity stage takes it from the last step's. Errors are |a - a_direct| / |a_direct| per
+particle; E_pot is compared with direct summation's.
+"""
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from hybrid.gravity.direct import direct_gravity
+from hybrid.gravity.tree import tree_gravity
+from hybrid.sph.density import compute_density
+from hybrid.sph.kernels import KERNEL_IDS
+from hybrid.stars.placement import hcp_ball, stretch_map
+from hybrid.stars.profiles import polytrope_profile
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=20000)
+    ap.add_argument("--kernel", default="cubic_spline", choices=sorted(KERNEL_IDS))
+    ap.add_argument("--ngb", type=int, default=40)
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--thetas", default="0.4,0.5,0.6,0.7")
+    ap.add_argument("--alphas", default="3e-4,1e-3,2e-3,5e-3")
+    a = ap.parse_args()
+    kid = KERNEL_IDS[a.kernel]
+    prof = polytrope_profile(3.0, 8.0, 3.821)
+    pos = stretch_map(hcp_ball(a.n), prof)
+    mass = np.full(a.n, 8.0 / a.n)
+    h = np.full(a.n, 0.3)
+    _, _, _, _, tree = compute_density(pos, mass, h, kid=kid, n_ngb=a.ngb)
+    a0, p0 = direct_gravity(pos, mass, h, kid)
+    g0 = np.linalg.norm(a0, axis=1)
+    e0 = 0.5 * np.sum(mass * p0)
+    a_geo, _ = tree_gravity(tree, pos, mass, h, kid)
+    a_ref = np.linalg.norm(a_geo, axis=1)
+    print(f"N = {a.n}, {a.kernel} with {a.ngb} neighbours, quadrupoles; medians of "
+          f"{a.repeats} walks")
+    print(f"{'criterion':22s} {'time':>9s} {'median':>9s} {'p90':>9s} {'p99':>9s} "
+          f"{'max':>9s} {'E_pot':>9s}")
+    cases = [(f"geometric theta {t}", float(t), 0.0) for t in a.thetas.split(",")]
+    cases += [(f"relative alpha {al}", 0.5, float(al)) for al in a.alphas.split(",")]
+    for name, theta, alpha in cases:
+        kw = dict(alpha=alpha, a_ref=a_ref) if alpha > 0 else {}
+        tree_gravity(tree, pos, mass, h, kid, theta, **kw)  # compile / warm
+        ts = []
+        for _ in range(a.repeats):
+            t0 = time.perf_counter()
+            acc, pot = tree_gravity(tree, pos, mass, h, kid, theta, **kw)
+            ts.append(time.perf_counter() - t0)
+        err = np.linalg.norm(acc - a0, axis=1) / g0
+        de = abs(0.5 * np.sum(mass * pot) / e0 - 1.0)
+        print(f"{name:22s} {statistics.median(ts) * 1e3:6.1f} ms {np.median(err):9.2e} "
+              f"{np.percentile(err, 90):9.2e} {np.percentile(err, 99):9.2e} "
+              f"{err.max():9.2e} {de:9.2e}")
+
+
+if __name__ == "__main__":
+    main()
