@@ -126,9 +126,11 @@ def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel,
                      acc, du, vsig, in_set):
     """Sum the pair terms of particle i over the particles of the candidate nodes with
     r_ij < 2 max(h_i, h_j) into acc[i], du[i], vsig[i]. With an in_set mask (longer than
-    1), each j outside the set also receives its side of the pair (m_i times the bracket,
-    and its du term) added to acc[j], du[j]: the pair forces of a subset of particles,
-    equal and opposite to the bit (callers give each work item its own acc, du, vsig)."""
+    1), i is in the set and each pair is summed once: j outside the set, or in it with
+    j > i, also receives its side of the pair (m_i times the bracket, and its du term)
+    added to acc[j], du[j], and pairs with a member j < i are left to j. These are the pair
+    forces of a subset of particles, equal and opposite to the bit (callers give each work
+    item its own acc, du, vsig)."""
     scatter = in_set.shape[0] > 1
     h_i = h[i]
     inv_hi = inv_h[i]
@@ -139,13 +141,24 @@ def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel,
     dui = 0.0
     dvisc = 0.0
     vmax = cs[i]
+    two_hi2 = 4.0 * h_i * h_i
     for q in range(nc):
         node = cand[q]
         rn = max(2.0 * h_i, rmax_node[node])
-        if point_node_dist2(xi, yi, zi, lo, hi, node, box) >= rn * rn:
+        d2 = point_node_dist2(xi, yi, zi, lo, hi, node, box)
+        if d2 >= rn * rn:
             continue
+        # the leaf's particles come by decreasing h (perm is the h-sorted one): when the node
+        # is beyond i's own kernel (r_ij >= d > 2 h_i), only j with 2 h_j > d can pair, and
+        # the first j without ends the leaf (most leaves that reach a particle in a dense
+        # clump do so through one or two large-h particles)
+        beyond = d2 >= two_hi2
         for kk in range(start[node], end[node]):
             j = perm[kk]
+            if beyond and 4.0 * h[j] * h[j] <= d2:
+                break
+            if scatter and j < i and in_set[j]:
+                continue  # a pair of two members: summed (both sides) by the lower index
             dx = periodic_delta(xi - pos[j, 0], box[0])
             dy = periodic_delta(yi - pos[j, 1], box[1])
             dz = periodic_delta(zi - pos[j, 2], box[2])
@@ -166,7 +179,7 @@ def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel,
             az -= coef * dz
             dui += mass[j] * gi * vdotr
             dvisc += mass[j] * pi_ij * gbar * vdotr
-            if scatter and not in_set[j]:
+            if scatter:  # j > i if a member (above)
                 cj = mass[i] * (b_p + b_z)
                 acc[j, 0] += cj * dx
                 acc[j, 1] += cj * dy
@@ -219,6 +232,24 @@ def _subset_forces(m_leaves, m_start, m_sorted, in_set, pos, vel, mass, h, rho, 
                                  box, kid, alpha, beta, balsara, visc, acc, du, vsig, in_set)
 
 
+@nb.njit(cache=True, parallel=True)
+def _h_sorted_perm(perm, start, end, leaves, h):
+    """perm with each leaf's particles in order of decreasing h (insertion sort: a leaf holds
+    at most LEAF particles); ties keep the tree's order."""
+    out = perm.copy()
+    for li in nb.prange(leaves.shape[0]):
+        leaf = leaves[li]
+        for k in range(start[leaf] + 1, end[leaf]):
+            p = out[k]
+            hp = h[p]
+            m = k - 1
+            while m >= start[leaf] and h[out[m]] < hp:
+                out[m + 1] = out[m]
+                m -= 1
+            out[m + 1] = p
+    return out
+
+
 @nb.njit(cache=True)
 def _leaf_of(perm, start, end, leaves, n):
     out = np.empty(n, np.int64)
@@ -240,8 +271,9 @@ def hydro_forces(tree, pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv,
     pr, fbal, zt, inv_h = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     _particle_terms(h, rho, omega, pressure, cs, divv, curlv, zeta if use_zeta else rho,
                     use_zeta, bool(balsara), pr, fbal, zt, inv_h)
+    perm = _h_sorted_perm(tree.perm, tree.start, tree.end, tree.leaves, h)
     _forces(pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs, use_zeta, leaf_nodes(tree), rmax,
-            tree.perm, tree.start, tree.end, tree.left, tree.right, tree.lo, tree.hi,
+            perm, tree.start, tree.end, tree.left, tree.right, tree.lo, tree.hi,
             np.asarray(box, np.float64), kid, float(alpha), float(beta), bool(balsara),
             int(visc), acc, du, vsig)
 
@@ -253,8 +285,10 @@ def hydro_subset_forces(tree, members, pos, vel, mass, h, rho, omega, pressure, 
     over these pairs, for the members and the particles they touch; 0 elsewhere).
 
     The same pair terms as hydro_forces, so hydro_forces minus this is the force of the pairs
-    with no member, and both parts conserve momentum to round-off: the Bridge gives the
-    members' pairs the coupling substeps (hybrid.driver)."""
+    with no member (the members' own totals agree with hydro_forces to round-off: a pair of
+    two members is summed once, by the lower index, so in another order), and both parts
+    conserve momentum to round-off: the Bridge gives the members' pairs the coupling
+    substeps (hybrid.driver)."""
     n = h.shape[0]
     members = np.ascontiguousarray(members, np.int64)
     in_set = np.zeros(n, np.bool_)
@@ -273,7 +307,8 @@ def hydro_subset_forces(tree, members, pos, vel, mass, h, rho, omega, pressure, 
     n_items = max(1, min(_SUBSET_ITEMS, m_leaves.shape[0]))
     acc_p, du_p, vsig_p = np.zeros((n_items, n, 3)), np.zeros((n_items, n)), np.zeros((n_items, n))
     _subset_forces(m_leaves.astype(np.int64), m_start, m_sorted, in_set, pos, vel, mass, h,
-                   rho, pr, fbal, zt, inv_h, cs, use_zeta, rmax, tree.perm, tree.start,
+                   rho, pr, fbal, zt, inv_h, cs, use_zeta, rmax,
+                   _h_sorted_perm(tree.perm, tree.start, tree.end, tree.leaves, h), tree.start,
                    tree.end, tree.left, tree.right, tree.lo, tree.hi,
                    np.asarray(box, np.float64), kid, float(alpha), float(beta),
                    bool(balsara), int(visc), acc_p, du_p, vsig_p)

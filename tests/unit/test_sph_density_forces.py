@@ -112,8 +112,8 @@ def _members(gas, n_members=40, seed=5):
 
 @pytest.mark.parametrize("self_gravity", [False, True])
 def test_subset_pair_forces_split_the_full_forces(self_gravity):
-    # the pairs of a subset (both sides) and the remaining pairs each conserve momentum and
-    # energy, and the subset's own particles get their full force
+    # the pairs of a subset (both sides, each pair once) and the remaining pairs each
+    # conserve momentum and energy, and the subset's own particles get their full force
     gas = _random_gas()
     hy = Hydro(SPHParams(n_neighbours=64), None, get_units("iau"), self_gravity=self_gravity)
     if self_gravity:
@@ -123,7 +123,10 @@ def test_subset_pair_forces_split_the_full_forces(self_gravity):
     m = _members(gas)
     acc, du = np.empty_like(gas.acc), np.empty(gas.n)
     hy.subset(gas, m, acc, du, update=False)
-    assert np.array_equal(acc[m], full_acc[m]) and np.array_equal(du[m], full_du[m])
+    # the members' totals are the full pass's to round-off (pairs of two members are summed
+    # once, so in another order than the full pass's; measured ~2e-16 of the largest term)
+    np.testing.assert_allclose(acc[m], full_acc[m], rtol=0, atol=1e-14 * np.abs(full_acc).max())
+    np.testing.assert_allclose(du[m], full_du[m], rtol=0, atol=1e-14 * np.abs(full_du).max())
     touched = np.any(acc != 0.0, axis=1)
     assert touched.sum() > 2 * m.size, "the members' neighbours receive their side"
     rest_acc, rest_du = full_acc - acc, full_du - du
