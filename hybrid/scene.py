@@ -162,8 +162,8 @@ class EOSParams:
 @dataclass
 class GravityParams:
     self_gravity: bool = _p(True, "gas self-gravity (Barnes-Hut tree)")
-    theta: float = _p(0.5, "tree opening angle (the geometric criterion, and the first pass "
-                      "of the relative one)", lo=0.0, hi=1.5)
+    theta: float = _p(0.5, "tree opening angle (the geometric criterion; the relative one "
+                      "takes its first |a| from a pass by this angle)", lo=0.0, hi=1.5)
     opening: str = _p("relative", "tree opening criterion: 'relative' (node error below "
                       "alpha |a|, Springel 2005 eq. 18) or 'geometric' (b_max < theta d)",
                       choices=("relative", "geometric"))

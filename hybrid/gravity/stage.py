@@ -24,9 +24,17 @@ class SelfGravity:
         if self.p.method == "direct" or tree is None:
             acc, pot = direct_gravity(gas.pos, gas.mass, gas.h, self.kid)
         else:
-            # the relative criterion compares with each particle's |a| of the last pass (the
-            # first pass, with none yet, opens by angle)
-            relative = self.p.opening == "relative" and bool(np.all(gas.g_ref > 0.0))
+            relative = self.p.opening == "relative"
+            if relative and not np.all(gas.g_ref > 0.0):
+                # no |a| of an earlier pass yet (a run's first pass, or one after particles
+                # were added): take it from a pass by angle, once. Every pass of a run is
+                # then relative, so the potential energy's error does not change its
+                # character after the first step (it jumped by ~1e-5 of E, geometric to
+                # relative, in the energy diagnostic of the thesis run's t = 90 state)
+                a0, _ = tree_gravity(tree, gas.pos, gas.mass, gas.h, self.kid,
+                                     float(self.p.theta), bool(self.p.quadrupole))
+                gas.g_ref = np.sqrt(np.einsum("ij,ij->i", a0, a0))
+            # the relative criterion compares with each particle's |a| of the last pass
             acc, pot = tree_gravity(tree, gas.pos, gas.mass, gas.h, self.kid,
                                     float(self.p.theta), bool(self.p.quadrupole),
                                     alpha=float(self.p.alpha) if relative else 0.0,

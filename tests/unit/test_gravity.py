@@ -99,7 +99,7 @@ def test_relative_opening_criterion_converges_to_direct_summation():
         tree_gravity(tree, pos, mass, h, 0, alpha=1e-3)
 
 
-def test_gravity_stage_opens_by_angle_first_then_relative():
+def test_gravity_stage_takes_the_first_reference_from_a_pass_by_angle():
     from hybrid.gravity.stage import SelfGravity
     from hybrid.scene import GravityParams
     from hybrid.state import GasState
@@ -108,16 +108,24 @@ def test_gravity_stage_opens_by_angle_first_then_relative():
     gas = GasState(pos=pos, vel=np.zeros_like(pos), mass=mass, u=np.ones(len(mass)), h=h)
     stage = SelfGravity(GravityParams(zero_net_force=False), 0)
     tree = build_tree(pos)
-    stage.compute(gas, tree)  # no |a| yet: the opening angle
+    # no |a| yet: a pass by angle gives it, and the first pass is already relative
+    stage.compute(gas, tree)
     a_geo, _ = tree_gravity(tree, pos, mass, h, 0)
-    assert np.array_equal(gas.acc, a_geo)
-    np.testing.assert_allclose(gas.g_ref, np.linalg.norm(a_geo, axis=1), rtol=1e-14)
-    g_ref = gas.g_ref.copy()
-    gas.acc[:] = 0.0
-    stage.compute(gas, tree)  # now relative to the last pass's |a|
-    a_rel, _ = tree_gravity(tree, pos, mass, h, 0, alpha=1e-3, a_ref=g_ref)
+    g_geo = np.sqrt(np.einsum("ij,ij->i", a_geo, a_geo))
+    a_rel, _ = tree_gravity(tree, pos, mass, h, 0, alpha=1e-3, a_ref=g_geo)
     assert np.array_equal(gas.acc, a_rel)
     assert not np.array_equal(a_rel, a_geo)
+    np.testing.assert_allclose(gas.g_ref, np.linalg.norm(a_rel, axis=1), rtol=1e-14)
+    # later passes compare with the last pass's |a|
+    g_ref = gas.g_ref.copy()
+    gas.acc[:] = 0.0
+    stage.compute(gas, tree)
+    a2, _ = tree_gravity(tree, pos, mass, h, 0, alpha=1e-3, a_ref=g_ref)
+    assert np.array_equal(gas.acc, a2)
+    # geometric: by angle throughout
+    gas.acc[:] = 0.0
+    SelfGravity(GravityParams(zero_net_force=False, opening="geometric"), 0).compute(gas, tree)
+    assert np.array_equal(gas.acc, a_geo)
 
 
 def test_uniform_sphere_potential_energy():
