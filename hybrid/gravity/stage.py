@@ -25,10 +25,11 @@ class SelfGravity:
             acc, pot = direct_gravity(gas.pos, gas.mass, gas.h, self.kid)
         else:
             relative = self.p.opening == "relative"
-            if relative and not np.all(gas.g_ref > 0.0):
-                # no |a| of an earlier pass yet (a run's first pass, or one after particles
-                # were added): take it from a pass by angle, once. Every pass of a run is
-                # then relative, so the potential energy's error does not change its
+            if relative and not gas.g_ref.any():
+                # no |a| of an earlier pass yet (a run's first pass): take it from a pass by
+                # angle, once (a particle with 0, e.g. one added since, has its leaf's sums
+                # done directly for a pass, not a pass by angle for all). Every pass of a
+                # run is then relative, so the potential energy's error does not change its
                 # character after the first step (it jumped by ~1e-5 of E, geometric to
                 # relative, in the energy diagnostic of the thesis run's t = 90 state)
                 a0, _ = tree_gravity(tree, gas.pos, gas.mass, gas.h, self.kid,

@@ -333,7 +333,8 @@ def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: b
 
     Opening criterion: geometric with angle ``theta`` (default), or, with alpha > 0 and
     ``a_ref`` (N,) (each particle's |a| from a recent pass, > 0, in G = 1 units), the relative
-    criterion with tolerance alpha (module docstring)."""
+    criterion with tolerance alpha (module docstring); a_ref = 0 opens every node for that
+    particle's leaf."""
     pos = np.ascontiguousarray(pos, np.float64)
     mass = np.ascontiguousarray(mass, np.float64)
     h = np.ascontiguousarray(h, np.float64)
@@ -341,8 +342,10 @@ def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: b
                                              tree.left, tree.right, tree.lo, tree.hi)
     n = pos.shape[0]
     if alpha > 0.0:
-        if a_ref is None or not np.all(np.asarray(a_ref) > 0.0):
-            raise ValueError("the relative opening criterion needs a_ref > 0 at every particle")
+        # a_ref = 0 at a particle accepts no node for its leaf (its sums are then direct)
+        if a_ref is None or not np.all(np.asarray(a_ref) >= 0.0):
+            raise ValueError("the relative opening criterion needs a finite a_ref >= 0 at "
+                             "every particle")
         a_ref = np.ascontiguousarray(a_ref, np.float64) / G  # the walk works in G = 1
     else:
         alpha, a_ref = 0.0, np.zeros(n)  # read, not used

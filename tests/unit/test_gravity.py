@@ -97,6 +97,14 @@ def test_relative_opening_criterion_converges_to_direct_summation():
             assert 0.5 * np.sum(mass * p) == pytest.approx(0.5 * np.sum(mass * p0), rel=1e-3)
     with pytest.raises(ValueError, match="a_ref"):
         tree_gravity(tree, pos, mass, h, 0, alpha=1e-3)
+    with pytest.raises(ValueError, match="a_ref"):
+        tree_gravity(tree, pos, mass, h, 0, alpha=1e-3, a_ref=np.full(len(mass), np.nan))
+    # a_ref = 0 at a particle: no node is accepted for its leaf, its sums are direct
+    zero = a_ref.copy()
+    k = int(np.argmax(g0))
+    zero[k] = 0.0
+    a, _ = tree_gravity(tree, pos, mass, h, 0, alpha=1e-3, a_ref=zero)
+    assert np.linalg.norm(a[k] - a0[k]) < 1e-12 * g0[k]
 
 
 def test_gravity_stage_takes_the_first_reference_from_a_pass_by_angle():
