@@ -164,9 +164,10 @@ class GravityParams:
     self_gravity: bool = _p(True, "gas self-gravity (Barnes-Hut tree)")
     theta: float = _p(0.5, "tree opening angle (the geometric criterion; the relative one "
                       "takes its first |a| from a pass by this angle)", lo=0.0, hi=1.5)
-    opening: str = _p("relative", "tree opening criterion: 'relative' (node error below "
-                      "alpha |a|, Springel 2005 eq. 18) or 'geometric' (b_max < theta d)",
-                      choices=("relative", "geometric"))
+    opening: str = _p("geometric", "tree opening criterion: 'geometric' (b_max < theta d) "
+                      "or 'relative' (node error below alpha |a|, Springel 2005 eq. 18; "
+                      "faster, but worse energy conservation in disrupted gas, "
+                      "docs/scenes.md)", choices=("geometric", "relative"))
     alpha: float = _p(1e-3, "tolerance of the relative opening criterion (median force "
                       "error ~6e-4, 99th percentile ~1.5e-3 on the thesis star)", lo=0.0,
                       lo_open=True, hi=0.1)

@@ -114,7 +114,7 @@ def test_gravity_stage_takes_the_first_reference_from_a_pass_by_angle():
 
     pos, mass, h = _star_like(3000)
     gas = GasState(pos=pos, vel=np.zeros_like(pos), mass=mass, u=np.ones(len(mass)), h=h)
-    stage = SelfGravity(GravityParams(zero_net_force=False), 0)
+    stage = SelfGravity(GravityParams(zero_net_force=False, opening="relative"), 0)
     tree = build_tree(pos)
     # no |a| yet: a pass by angle gives it, and the first pass is already relative
     stage.compute(gas, tree)
@@ -132,7 +132,7 @@ def test_gravity_stage_takes_the_first_reference_from_a_pass_by_angle():
     assert np.array_equal(gas.acc, a2)
     # geometric: by angle throughout
     gas.acc[:] = 0.0
-    SelfGravity(GravityParams(zero_net_force=False, opening="geometric"), 0).compute(gas, tree)
+    SelfGravity(GravityParams(zero_net_force=False), 0).compute(gas, tree)  # the default
     assert np.array_equal(gas.acc, a_geo)
 
 
