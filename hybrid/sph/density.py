@@ -106,9 +106,12 @@ def _grow(rb, mb, jb):
 @nb.njit(cache=True, parallel=True)
 def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, left, right,
                   lo, hi, box, kid, n_ngb, hfloor, hceiling, rho, omega, divv, curlv,
-                  want_zeta, zeta, tol):
+                  want_zeta, zeta, tol, want_lists, rows, count):
     """One round over the leaves holding pending particles: solve h_i with the neighbours
-    within search[i]; pending[i] stays True when the solution needs a longer reach."""
+    within search[i]; pending[i] stays True when the solution needs a longer reach. With
+    want_lists, a particle that finishes writes its neighbours j != i with r_ij < 2 h_i (in
+    the gather's order) to rows[i, :count[i]] (count[i] is the true number even when the
+    row is too short to hold them; the caller checks)."""
     nl = leaves.shape[0]
     n_chunks = (nl + CHUNK_LEAVES - 1) // CHUNK_LEAVES
     c = n_ngb * 3.0 / (4.0 * math.pi * 8.0)
@@ -175,6 +178,7 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                 cx = cy = cz = 0.0
                 zs = 0.0
                 two_h = 2.0 * hs
+                n_row = 0
                 for q in range(m):
                     r = rb[q]
                     if r >= two_h or r == 0.0:
@@ -183,6 +187,10 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                             r_s += mb[q] * w
                             d_s += mb[q] * dwdh
                         continue
+                    if want_lists:
+                        if n_row < rows.shape[1]:
+                            rows[i, n_row] = jb[q]
+                        n_row += 1
                     if resum:
                         w, dwdr, dwdh = kernel_w_dwdr_dwdh(r, hs, kid)
                         r_s += mb[q] * w
@@ -211,6 +219,8 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                 if want_zeta:
                     zeta[i] = 0.0 if clamped else -hs / (3.0 * r_s) * zs
                 curlv[i] = math.sqrt(cx * cx + cy * cy + cz * cz) / r_s
+                if want_lists:
+                    count[i] = n_row
 
 
 def h_from_density(mass, rho, n_ngb):
@@ -220,7 +230,7 @@ def h_from_density(mass, rho, n_ngb):
 
 def compute_density(pos, mass, h, *, kid, n_ngb, hfloor=0.0, hceiling=math.inf, box=None,
                     tree=None, vel=None, zeta=None, max_rounds=12, active=None, out=None,
-                    tol=_TOL):
+                    tol=_TOL, lists=None):
     """Update h in place and return (rho, omega, divv, curlv, tree).
 
     pos (N, 3); mass, h (N,); vel (N, 3) or None (then div v = curl v = 0); zeta (N,) or
@@ -233,6 +243,11 @@ def compute_density(pos, mass, h, *, kid, n_ngb, hfloor=0.0, hceiling=math.inf, 
     update in place at the active particles (the others keep their values). ``tree`` may be
     a refitted one (hybrid.sph.tree.refit_tree). ``tol``: Newton stops when its step is
     below tol h (default 1e-6, see _TOL; finite-difference checks of h(rho) need less).
+
+    ``lists`` = (rows (N, K) int32, count (N,) int32): filled with each particle's gather
+    neighbours, j != i with r_ij < 2 h_i at the final h, for the force pass to reuse
+    (hybrid.sph.forces.hydro_forces); count[i] > K means row i was too short (the entries
+    past K are missing). Only for a pass over all particles (not with ``active``).
     """
     box = np.zeros(3) if box is None else np.asarray(box, np.float64)
     tree = build_tree(pos) if tree is None else tree
@@ -247,11 +262,16 @@ def compute_density(pos, mass, h, *, kid, n_ngb, hfloor=0.0, hceiling=math.inf, 
     h_cap = hceiling if math.isfinite(hceiling) else np.inf
     search = np.minimum(2.0 * h * _MARGIN, 2.0 * h_cap * (1 + 1e-9))
     leaves = leaf_nodes(tree)
+    if lists is not None and active is not None:
+        raise ValueError("compute_density: neighbour lists need a pass over all particles")
+    rows, count = lists if lists is not None else (np.zeros((1, 1), np.int32),
+                                                   np.zeros(1, np.int32))
     for _ in range(max_rounds):
         _density_pass(pos, vel, mass, h, search, pending, leaves, tree.perm, tree.start,
                       tree.end, tree.left, tree.right, tree.lo, tree.hi, box, kid,
                       float(n_ngb), float(hfloor), float(h_cap), rho, omega, divv, curlv,
-                      zeta is not None, zeta if zeta is not None else rho, float(tol))
+                      zeta is not None, zeta if zeta is not None else rho, float(tol),
+                      lists is not None, rows, count)
         if not pending.any():
             return rho, omega, divv, curlv, tree
         # grow the reach only where needed; finished particles are not revisited

@@ -33,7 +33,7 @@ from hybrid.sph.neighbours import (CHUNK_LEAVES, gather, leaf_nodes, periodic_de
                                    point_node_dist2)
 from hybrid.sph.tree import node_hmax
 
-__all__ = ["hydro_forces", "hydro_subset_forces", "VISCOSITY_IDS"]
+__all__ = ["hydro_forces", "hydro_subset_forces", "list_work_arrays", "VISCOSITY_IDS"]
 
 VISCOSITY_IDS = {"standard": 0, "signal": 1}
 
@@ -201,6 +201,93 @@ def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel,
         vsig[i] = vmax
 
 
+# Work items of the list-driven pass (below): a fixed number, so that the sums (each item's
+# partial sums added in item order) do not depend on the number of threads; 8 balances two to
+# eight threads while its partial-sum arrays (8 x 5 doubles per particle) stay small.
+_LIST_ITEMS = 8
+
+
+@nb.njit(cache=True, parallel=True)
+def _forces_lists(rows, count, pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs, use_zeta,
+                  box, kid, alpha, beta, balsara, visc, acc_p, du_p, vsig_p):
+    """Every pair once, from the gather lists of the density pass (rows[i, :count[i]]: all
+    j != i with r_ij < 2 h_i). The pair (i, j) is in i's row, or j's, or both; it is summed
+    by the row that holds it, and by the lower index when both do (the test is the density
+    pass's own, sqrt(r_ij^2) < 2 h_j, on the same r_ij^2, so the two rows agree to the bit on
+    which pairs they share). Each pair adds both sides: m_j times the bracket to i, m_i times
+    it to j, equal and opposite. Work item t takes the particles t N / T .. (t+1) N / T - 1
+    and sums into acc_p[t], du_p[t], vsig_p[t] (zeroed here)."""
+    n = h.shape[0]
+    n_items = acc_p.shape[0]
+    for t in nb.prange(n_items):
+        acc, du, vsig = acc_p[t], du_p[t], vsig_p[t]
+        acc[:, :] = 0.0
+        du[:] = 0.0
+        vsig[:] = 0.0
+        for i in range(t * n // n_items, (t + 1) * n // n_items):
+            h_i = h[i]
+            inv_hi = inv_h[i]
+            inv_hi4 = (inv_hi * inv_hi) * (inv_hi * inv_hi)
+            xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
+            ax = ay = az = 0.0
+            dui = 0.0
+            dvisc = 0.0
+            vmax = cs[i]
+            for q in range(count[i]):
+                j = rows[i, q]
+                dx = periodic_delta(xi - pos[j, 0], box[0])
+                dy = periodic_delta(yi - pos[j, 1], box[1])
+                dz = periodic_delta(zi - pos[j, 2], box[2])
+                r2 = dx * dx + dy * dy + dz * dz
+                if j < i and math.sqrt(r2) < 2.0 * h[j]:
+                    continue  # also in j's row: j sums it
+                b_p, b_z, gi, gj, pi_ij, gbar, vdotr, vs_pair = _pair(
+                    i, j, dx, dy, dz, r2, h_i, inv_hi, inv_hi4, vel, h, rho, pr, fbal, zt,
+                    inv_h, cs, use_zeta, kid, alpha, beta, balsara, visc)
+                if vs_pair > vmax:
+                    vmax = vs_pair
+                b = b_p + b_z if use_zeta else b_p
+                ci = mass[j] * b
+                ax -= ci * dx
+                ay -= ci * dy
+                az -= ci * dz
+                dui += mass[j] * gi * vdotr
+                dvisc += mass[j] * pi_ij * gbar * vdotr
+                cj = mass[i] * b
+                acc[j, 0] += cj * dx
+                acc[j, 1] += cj * dy
+                acc[j, 2] += cj * dz
+                du[j] += mass[i] * (pr[j] * gj + 0.5 * pi_ij * gbar) * vdotr
+                if vs_pair > vsig[j]:
+                    vsig[j] = vs_pair
+            acc[i, 0] += ax
+            acc[i, 1] += ay
+            acc[i, 2] += az
+            du[i] += pr[i] * dui + 0.5 * dvisc
+            if vmax > vsig[i]:
+                vsig[i] = vmax
+
+
+@nb.njit(cache=True, parallel=True)
+def _reduce_items(acc_p, du_p, vsig_p, acc, du, vsig):
+    """acc, du = the items' partial sums added in item order; vsig = their maximum."""
+    for i in nb.prange(acc.shape[0]):
+        ax, ay, az = acc_p[0, i, 0], acc_p[0, i, 1], acc_p[0, i, 2]
+        d = du_p[0, i]
+        v = vsig_p[0, i]
+        for t in range(1, acc_p.shape[0]):
+            ax += acc_p[t, i, 0]
+            ay += acc_p[t, i, 1]
+            az += acc_p[t, i, 2]
+            d += du_p[t, i]
+            v = max(v, vsig_p[t, i])
+        acc[i, 0] = ax
+        acc[i, 1] = ay
+        acc[i, 2] = az
+        du[i] = d
+        vsig[i] = v
+
+
 # Work items of the subset sums: a fixed number, each with its own partial-sum arrays added
 # in item order afterwards, so the result does not depend on the number of threads.
 _SUBSET_ITEMS = 4
@@ -260,22 +347,46 @@ def _leaf_of(perm, start, end, leaves, n):
 
 
 def hydro_forces(tree, pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv, box, kid,
-                 alpha, beta, balsara, visc, acc, du, vsig, zeta=None):
+                 alpha, beta, balsara, visc, acc, du, vsig, zeta=None, lists=None,
+                 work=None):
     """Hydrodynamic accelerations (written into acc (N, 3)), du/dt (du (N,)) and the largest
     pair signal speed of each particle (vsig (N,), for the Courant limit), summed over all j
-    with r_ij < 2 max(h_i, h_j) found on ``tree`` (built on these positions). With zeta
-    (self-gravity on), the softening grad-h force terms are added to acc."""
-    rmax = node_hmax(tree.perm, tree.start, tree.end, tree.left, tree.right, 2.0 * h)
+    with r_ij < 2 max(h_i, h_j). With zeta (self-gravity on), the softening grad-h force
+    terms are added to acc.
+
+    The pairs come from ``lists`` = (rows, count) when given (the density pass's gather
+    lists at these positions and h, hybrid.sph.density.compute_density; every row complete):
+    each pair is then summed once, both sides (_forces_lists); ``work`` = (acc_p, du_p,
+    vsig_p) of shapes (T, N, 3), (T, N), (T, N) may be passed to reuse the work items'
+    partial-sum arrays. Otherwise they are found on ``tree`` (built on these positions) and
+    each particle sums its own side of its pairs."""
     use_zeta = zeta is not None
     n = h.shape[0]
     pr, fbal, zt, inv_h = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     _particle_terms(h, rho, omega, pressure, cs, divv, curlv, zeta if use_zeta else rho,
                     use_zeta, bool(balsara), pr, fbal, zt, inv_h)
+    if lists is not None:
+        rows, count = lists
+        if count.shape[0] != n or (n and int(count.max()) > rows.shape[1]):
+            raise ValueError("hydro_forces: neighbour lists incomplete (rows too short)")
+        acc_p, du_p, vsig_p = work if work is not None else list_work_arrays(n)
+        _forces_lists(rows, count, pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs, use_zeta,
+                      np.asarray(box, np.float64), kid, float(alpha), float(beta),
+                      bool(balsara), int(visc), acc_p, du_p, vsig_p)
+        _reduce_items(acc_p, du_p, vsig_p, acc, du, vsig)
+        return
+    rmax = node_hmax(tree.perm, tree.start, tree.end, tree.left, tree.right, 2.0 * h)
     perm = _h_sorted_perm(tree.perm, tree.start, tree.end, tree.leaves, h)
     _forces(pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs, use_zeta, leaf_nodes(tree), rmax,
             perm, tree.start, tree.end, tree.left, tree.right, tree.lo, tree.hi,
             np.asarray(box, np.float64), kid, float(alpha), float(beta), bool(balsara),
             int(visc), acc, du, vsig)
+
+
+def list_work_arrays(n):
+    """The partial-sum arrays of the list-driven force pass for n particles (reusable)."""
+    t = _LIST_ITEMS
+    return np.empty((t, n, 3)), np.empty((t, n)), np.empty((t, n))
 
 
 def hydro_subset_forces(tree, members, pos, vel, mass, h, rho, omega, pressure, cs, divv,

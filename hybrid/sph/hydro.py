@@ -11,12 +11,18 @@ import numpy as np
 
 from hybrid.sph.density import compute_density
 from hybrid.sph.eos import ideal_eos, ideal_radiation_eos
-from hybrid.sph.forces import VISCOSITY_IDS, hydro_forces, hydro_subset_forces
+from hybrid.sph.forces import (VISCOSITY_IDS, hydro_forces, hydro_subset_forces,
+                               list_work_arrays)
 from hybrid.sph.kernels import KERNEL_IDS
 from hybrid.sph.tree import build_tree, refit_tree
 from hybrid.scene import EOSParams, SPHParams
 
 __all__ = ["Hydro"]
+
+# The density pass hands its gather lists to the force pass (no second neighbour search,
+# each pair summed once) while the lists fit in this many bytes; beyond it the force pass
+# walks the tree itself. N = 1e6 with 128 neighbours needs ~0.8 GiB.
+LIST_BYTES_MAX = 2 << 30
 
 
 class Hydro:
@@ -38,6 +44,22 @@ class Hydro:
         # with self-gravity the density pass also gives zeta and the force loop adds the
         # softening grad-h terms (energy conservation with adaptive softening)
         self.self_gravity = bool(self_gravity)
+        # neighbour-list storage, reused between steps: rows (N, K) int32, count (N,) int32,
+        # and the force pass's partial sums; K starts at 1.5 N_ngb + 16 and grows when a
+        # pass finds a longer row (that pass then falls back to the tree walk)
+        self._rows = self._count = self._work = None
+        self._row_len = int(1.5 * self.p.n_neighbours) + 16
+
+    def _lists(self, n):
+        """The (rows, count) arrays for n particles, or None when they would not fit."""
+        if n * self._row_len * 4 > LIST_BYTES_MAX:
+            return None
+        if self._rows is None or self._rows.shape != (n, self._row_len):
+            self._rows = np.empty((n, self._row_len), np.int32)
+            self._count = np.empty(n, np.int32)
+        if self._work is None or self._work[1].shape[1] != n:
+            self._work = list_work_arrays(n)
+        return self._rows, self._count
 
     def wrap(self, pos: np.ndarray) -> None:
         """Map positions into the periodic box [-L/2, L/2) along periodic axes."""
@@ -69,10 +91,18 @@ class Hydro:
         adiabat held during a star's relaxation).
         """
         p = self.p
+        lists = self._lists(gas.n)
         rho, omega, divv, curlv, tree = compute_density(
             gas.pos, gas.mass, gas.h, kid=self.kid, n_ngb=p.n_neighbours, hfloor=p.hfloor,
             hceiling=p.hceiling, box=self.box, vel=gas.vel,
-            zeta=gas.zeta if self.self_gravity else None)
+            zeta=gas.zeta if self.self_gravity else None, lists=lists)
+        if lists is not None and gas.n:
+            longest = int(lists[1].max())
+            if longest > self._row_len:
+                # a row overflowed (h clamped to hfloor, or strongly unequal masses): walk
+                # the tree this time, longer rows from the next pass on
+                self._row_len = int(1.25 * longest) + 8
+                lists = None
         self.tree = tree
         gas.rho, gas.omega, gas.divv, gas.curlv = rho, omega, divv, curlv
         periodic = self.box[self.box > 0]
@@ -89,7 +119,8 @@ class Hydro:
                      gas.cs, gas.divv, gas.curlv, self.box, self.kid,
                      float(p.av_alpha), float(p.av_beta), bool(p.balsara), self.visc,
                      gas.acc, gas.du, self.vsig,
-                     zeta=gas.zeta if self.self_gravity else None)
+                     zeta=gas.zeta if self.self_gravity else None, lists=lists,
+                     work=self._work if lists is not None else None)
 
     def subset(self, gas, members: np.ndarray, acc: np.ndarray, du: np.ndarray,
                update: bool = True) -> None:

@@ -149,6 +149,69 @@ def test_subset_pair_forces_split_the_full_forces(self_gravity):
     assert np.all(np.any(acc[~far] != 0.0, axis=1))
 
 
+def _walk_forces(gas, hy):
+    """The tree-walk force pass (each particle its own side of its pairs) on gas's state."""
+    from hybrid.sph.forces import hydro_forces
+    from hybrid.sph.tree import build_tree
+    acc, du, vsig = np.empty_like(gas.acc), np.empty(gas.n), np.empty(gas.n)
+    p = hy.p
+    hydro_forces(build_tree(gas.pos), gas.pos, gas.vel, gas.mass, gas.h, gas.rho, gas.omega,
+                 gas.pressure, gas.cs, gas.divv, gas.curlv, hy.box, hy.kid, p.av_alpha,
+                 p.av_beta, p.balsara, hy.visc, acc, du, vsig,
+                 zeta=gas.zeta if hy.self_gravity else None)
+    return acc, du, vsig
+
+
+def test_density_pass_lists_are_the_gather_neighbours():
+    gas = _random_gas()
+    n = gas.n
+    rows, count = np.empty((n, n), np.int32), np.empty(n, np.int32)
+    compute_density(gas.pos, gas.mass, gas.h, kid=KID, n_ngb=64, lists=(rows, count))
+    r = np.linalg.norm(gas.pos[:, None, :] - gas.pos[None, :, :], axis=2)
+    for i in range(n):
+        expected = np.flatnonzero((r[i] < 2.0 * gas.h[i]) & (r[i] > 0.0))
+        assert count[i] == expected.size
+        assert np.array_equal(np.sort(rows[i, :count[i]]), expected)
+    with pytest.raises(ValueError, match="all particles"):
+        compute_density(gas.pos, gas.mass, gas.h, kid=KID, n_ngb=64, lists=(rows, count),
+                        active=np.ones(n, np.bool_))
+
+
+@pytest.mark.parametrize("self_gravity", [False, True])
+def test_list_driven_force_pass_equals_the_tree_walk(self_gravity):
+    # Hydro.compute hands the density pass's lists to the force pass, which sums each pair
+    # once (both sides); the tree walk sums each side separately: same forces to round-off,
+    # the same signal speeds to the bit
+    gas = _random_gas()
+    hy = Hydro(SPHParams(n_neighbours=64), None, get_units("iau"), self_gravity=self_gravity)
+    if self_gravity:
+        gas.zeta[:] = np.random.default_rng(1).uniform(-0.1, 0.0, gas.n)
+    hy.compute(gas)
+    assert hy._count.max() <= hy._row_len, "this pass used the lists"
+    acc, du, vsig = _walk_forces(gas, hy)
+    np.testing.assert_allclose(gas.acc, acc, rtol=0, atol=1e-13 * np.abs(acc).max())
+    np.testing.assert_allclose(gas.du, du, rtol=0, atol=1e-13 * np.abs(du).max())
+    assert np.array_equal(hy.vsig, vsig)
+
+
+def test_overlong_lists_fall_back_to_the_walk_then_grow():
+    # h clamped to a floor well above the free h: ~3x the neighbours the rows are sized
+    # for; that pass walks the tree, the next one has rows long enough
+    gas = _random_gas()
+    free = gas.copy()
+    Hydro(SPHParams(n_neighbours=64), None, get_units("iau")).compute(free)
+    hy = Hydro(SPHParams(n_neighbours=64, hfloor=float(1.5 * np.median(free.h))), None,
+               get_units("iau"))
+    row_len = hy._row_len
+    for _ in range(2):
+        hy.compute(gas)
+        acc, du, vsig = _walk_forces(gas, hy)
+        np.testing.assert_allclose(gas.acc, acc, rtol=0, atol=1e-13 * np.abs(acc).max())
+        np.testing.assert_allclose(gas.du, du, rtol=0, atol=1e-13 * np.abs(du).max())
+    assert hy._row_len > row_len, "the first pass found rows too short for its lists"
+    assert hy._count.max() <= hy._row_len, "the second pass used the lists"
+
+
 def test_subset_update_refits_and_matches_a_full_pass():
     # after a move, the members' density and forces on the refitted tree equal a full pass
     gas = _random_gas()
