@@ -282,7 +282,8 @@ class Simulation:
         gas = self.state.gas
         self.hydro.compute(gas)
         if self.gravity is not None:
-            self.gravity.compute(gas, self.hydro.tree)
+            # the SPH pass's pair lists carry the softening (one neighbour search for both)
+            self.gravity.compute(gas, self.hydro.tree, self.hydro.pair_lists())
 
     def _fast_forces(self) -> None:
         """Gas <-> point-mass gravity: gas.acc_pm and the gas's pull on the point masses."""
@@ -581,7 +582,7 @@ def relax(scene: Scene, gas, adiabat, *, log=None):
 
     def forces():
         hydro.compute(gas, hold_u=adiabat.hold)
-        gravity.compute(gas, hydro.tree)
+        gravity.compute(gas, hydro.tree, hydro.pair_lists())
         if core is not None:
             e_core[0] = point_mass_forces(gas.pos, gas.mass, *core, hydro.kid, gas.acc)[2]
 

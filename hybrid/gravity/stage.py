@@ -20,7 +20,10 @@ class SelfGravity:
         self.p = params
         self.kid = int(kid)
 
-    def compute(self, gas, tree) -> None:
+    def compute(self, gas, tree, pairs=None) -> None:
+        """``pairs``: the SPH pair lists of the same state (Hydro.pair_lists), with which the
+        tree walk is that of point masses and the softening is added over the pairs
+        (hybrid.gravity.tree.tree_gravity)."""
         if self.p.method == "direct" or tree is None:
             acc, pot = direct_gravity(gas.pos, gas.mass, gas.h, self.kid)
         else:
@@ -33,13 +36,14 @@ class SelfGravity:
                 # character after the first step (it jumped by ~1e-5 of E, geometric to
                 # relative, in the energy diagnostic of the thesis run's t = 90 state)
                 a0, _ = tree_gravity(tree, gas.pos, gas.mass, gas.h, self.kid,
-                                     float(self.p.theta), bool(self.p.quadrupole))
+                                     float(self.p.theta), bool(self.p.quadrupole),
+                                     pairs=pairs)
                 gas.g_ref = np.sqrt(np.einsum("ij,ij->i", a0, a0))
             # the relative criterion compares with each particle's |a| of the last pass
             acc, pot = tree_gravity(tree, gas.pos, gas.mass, gas.h, self.kid,
                                     float(self.p.theta), bool(self.p.quadrupole),
                                     alpha=float(self.p.alpha) if relative else 0.0,
-                                    a_ref=gas.g_ref if relative else None)
+                                    a_ref=gas.g_ref if relative else None, pairs=pairs)
         gas.g_ref = np.sqrt(np.einsum("ij,ij->i", acc, acc))
         if self.p.method == "tree" and self.p.zero_net_force:
             # The tree's forces are not pairwise antisymmetric, so their mass-weighted sum

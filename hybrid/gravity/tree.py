@@ -6,9 +6,21 @@ the traceless quadrupole Q_ab = sum m (3 x_a x_b - r^2 delta_ab) about the centr
 distance from the centre of mass to a corner of the node's box.
 
 The walk is done once per leaf (a group of <= LEAF particles; Barnes 1990): a node is
-accepted for the whole group when d_min, the distance from its centre of mass to the group's
-box, exceeds both kernel radii 2 h_max (so the multipole is exact Newtonian gravity: no
-softened particle is approximated) and passes the opening criterion, one of
+accepted for the whole group when it passes the opening criterion (below) at d_min, the
+distance from its centre of mass to the group's box. Softening, two ways:
+
+* a node is accepted only if d_min also exceeds both kernel radii 2 h_max (the group's and
+  the node's). A pair at (1 - theta) d_min < r_ij < d_min within a kernel can still sit in
+  an accepted node;
+* with the SPH pair lists (``pairs``, what a run uses): the near field is summed as point
+  masses, and every pair closer than 2 max(h_i, h_j) then gets the difference between the
+  softened and the Newtonian pair force added exactly, pair by pair, from the lists of the
+  SPH density pass (the way Phantom adds the short-range softening in its neighbour loop),
+  whether the walk summed it directly or within a multipole;
+* without: the near pairs test the softening themselves (and the pairs inside accepted
+  nodes are taken as Newtonian).
+
+The opening criterion is one of
 
 * geometric: b_max < theta d_min (the Salmon & Warren 1994 form of the opening angle, safe
   when the centre of mass sits in a corner);
@@ -27,9 +39,10 @@ Accepted nodes act on each particle through
     phi = -G [M / r + r.Q.r / (2 r^5)],   a = -G M r / r^3 + G [Q.r / r^5 - 5/2 (r.Q.r) r / r^7]
 
 (r from the node's centre of mass to the particle); the particles of leaves that are not
-accepted interact directly with the pair softening of hybrid.gravity.softening. Each leaf
-writes only its own particles; the order of the sums is fixed by the walk, so results do not
-depend on the thread count.
+accepted interact directly (with the pair softening of hybrid.gravity.softening). Each leaf
+writes only its own particles, the softening pairs are summed by a fixed number of work
+items into their own arrays (added in item order), and the order of every sum is fixed by
+the walk, so results do not depend on the thread count.
 """
 from __future__ import annotations
 
@@ -212,6 +225,34 @@ def _gather_group(far, nf, near, nn, mn, com, quad, quadrupole, perm, start, end
     noff[nn] = o
 
 
+@nb.njit(cache=True, inline="always", fastmath=True)
+def _far_sum(x, y, z, fb, nf):
+    """Acceleration and potential at (x, y, z) of the group's accepted nodes: the multipole
+    of _multipole, on the contiguous copy fb (one vectorisable loop)."""
+    ax = ay = az = 0.0
+    p = 0.0
+    for q in range(nf):
+        dx = x - fb[0, q]
+        dy = y - fb[1, q]
+        dz = z - fb[2, q]
+        r2 = dx * dx + dy * dy + dz * dz
+        inv_r = 1.0 / math.sqrt(r2)
+        inv_r2 = inv_r * inv_r
+        inv_r3 = inv_r * inv_r2
+        m = fb[3, q]
+        qx = fb[4, q] * dx + fb[5, q] * dy + fb[6, q] * dz
+        qy = fb[5, q] * dx + fb[7, q] * dy + fb[8, q] * dz
+        qz = fb[6, q] * dx + fb[8, q] * dy + fb[9, q] * dz
+        rqr = dx * qx + dy * qy + dz * qz
+        inv_r5 = inv_r3 * inv_r2
+        c = 2.5 * rqr * inv_r5 * inv_r2
+        ax += qx * inv_r5 - (m * inv_r3 + c) * dx
+        ay += qy * inv_r5 - (m * inv_r3 + c) * dy
+        az += qz * inv_r5 - (m * inv_r3 + c) * dz
+        p -= m * inv_r + 0.5 * rqr * inv_r5
+    return ax, ay, az, p
+
+
 # fastmath: lets LLVM vectorise the sums over the group's contiguous buffers (1.8x on one
 # thread at N = 2e4, results within 4e-15 of the strict-IEEE walk); each particle's sums
 # still run in a fixed order on one thread, so they do not depend on the thread count.
@@ -259,26 +300,7 @@ def _walk(pos, mass, h, kid, theta, alpha, a_ref, quadrupole, leaves, perm, star
                 x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
                 ax = ay = az = 0.0
                 p = 0.0
-                for q in range(nf):
-                    # the multipole of _multipole, on the contiguous copy
-                    dx = x - fb[0, q]
-                    dy = y - fb[1, q]
-                    dz = z - fb[2, q]
-                    r2 = dx * dx + dy * dy + dz * dz
-                    inv_r = 1.0 / math.sqrt(r2)
-                    inv_r2 = inv_r * inv_r
-                    inv_r3 = inv_r * inv_r2
-                    m = fb[3, q]
-                    qx = fb[4, q] * dx + fb[5, q] * dy + fb[6, q] * dz
-                    qy = fb[5, q] * dx + fb[7, q] * dy + fb[8, q] * dz
-                    qz = fb[6, q] * dx + fb[8, q] * dy + fb[9, q] * dz
-                    rqr = dx * qx + dy * qy + dz * qz
-                    inv_r5 = inv_r3 * inv_r2
-                    c = 2.5 * rqr * inv_r5 * inv_r2
-                    ax += qx * inv_r5 - (m * inv_r3 + c) * dx
-                    ay += qy * inv_r5 - (m * inv_r3 + c) * dy
-                    az += qz * inv_r5 - (m * inv_r3 + c) * dz
-                    p -= m * inv_r + 0.5 * rqr * inv_r5
+                ax, ay, az, p = _far_sum(x, y, z, fb, nf)
                 hi_ = h[i]
                 for q in range(nn):
                     node = near[q]
@@ -326,15 +348,152 @@ def _walk(pos, mass, h, kid, theta, alpha, a_ref, quadrupole, leaves, perm, star
                 pot[i] = p
 
 
+@nb.njit(cache=True, parallel=True, fastmath=True)
+def _walk_newton(pos, mass, h, theta, alpha, a_ref, quadrupole, leaves, perm, start, end,
+                 left, right, lo, hi, mn, com, quad, hmax, bmax, acc, pot):
+    """The walk with a Newtonian near field: nodes are accepted as in _walk, and every
+    particle of the group's near leaves (itself excluded, by r = 0) is summed as a point
+    mass in one branch-free, vectorisable loop over the group's buffer (no per-particle
+    refinement: direct summation is exact). The pairs inside a kernel get their softening
+    from _soft_pairs, exactly, whether the walk summed them directly or in a multipole."""
+    nl = leaves.shape[0]
+    n_chunks = (nl + CHUNK_LEAVES - 1) // CHUNK_LEAVES
+    for ch in nb.prange(n_chunks):
+        far = np.empty(512, np.int64)
+        near = np.empty(256, np.int64)
+        stack = np.empty(128, np.int64)
+        fb = np.empty((10, 512))
+        noff = np.empty(257, np.int64)
+        nbuf = np.empty((5, 4096))
+        nidx = np.empty(4096, np.int64)
+        box0 = np.zeros(3)  # gravity is not periodic
+        for li in range(ch * CHUNK_LEAVES, min(nl, (ch + 1) * CHUNK_LEAVES)):
+            leaf = leaves[li]
+            a_leaf = np.inf
+            for k in range(start[leaf], end[leaf]):
+                a_leaf = min(a_leaf, a_ref[perm[k]])
+            nf, nn = _interaction_lists(leaf, theta, alpha, a_leaf, hmax[leaf], left, right,
+                                        lo, hi, mn, com, hmax, bmax, far, near, stack, box0)
+            if nf > far.shape[0] or nn > near.shape[0]:
+                far = np.empty(2 * max(nf, far.shape[0]), np.int64)
+                near = np.empty(2 * max(nn, near.shape[0]), np.int64)
+                nf, nn = _interaction_lists(leaf, theta, alpha, a_leaf, hmax[leaf], left,
+                                            right, lo, hi, mn, com, hmax, bmax, far, near,
+                                            stack, box0)
+            if nf > fb.shape[1]:
+                fb = np.empty((10, 2 * nf))
+            if nn + 1 > noff.shape[0]:
+                noff = np.empty(2 * nn + 1, np.int64)
+            n_near = 0
+            for q in range(nn):
+                n_near += end[near[q]] - start[near[q]]
+            if n_near > nidx.shape[0]:
+                nbuf = np.empty((5, 2 * n_near))
+                nidx = np.empty(2 * n_near, np.int64)
+            _gather_group(far, nf, near, nn, mn, com, quad, quadrupole, perm, start, end, pos,
+                          mass, h, fb, noff, nbuf, nidx)
+            for k in range(start[leaf], end[leaf]):
+                i = perm[k]
+                x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
+                ax, ay, az, p = _far_sum(x, y, z, fb, nf)
+                for o in range(n_near):
+                    dx = x - nbuf[0, o]
+                    dy = y - nbuf[1, o]
+                    dz = z - nbuf[2, o]
+                    r2 = dx * dx + dy * dy + dz * dz
+                    inv_r = 1.0 / math.sqrt(r2) if r2 > 0.0 else 0.0
+                    mr = nbuf[3, o] * inv_r
+                    f = mr * inv_r * inv_r
+                    ax -= f * dx
+                    ay -= f * dy
+                    az -= f * dz
+                    p -= mr
+                acc[i, 0] = ax
+                acc[i, 1] = ay
+                acc[i, 2] = az
+                pot[i] = p
+
+
+@nb.njit(cache=True, parallel=True)
+def _soft_pairs(rows, count, pos, mass, h, kid, acc_p, pot_p):
+    """The softening of every pair inside a kernel, r_ij < 2 max(h_i, h_j), once, both
+    sides: the mean kernel-softened force and potential minus the Newtonian ones the walk
+    gave them (hybrid.gravity.softening). The pairs are those of the SPH force pass (the
+    density pass's gather lists, rows[i, :count[i]]: j != i with r_ij < 2 h_i; a pair in both
+    rows is taken by the lower index, hybrid.sph.forces._forces_lists). Work item t takes
+    the particles t N / T .. (t+1) N / T - 1 into acc_p[t], pot_p[t] (zeroed here)."""
+    n = h.shape[0]
+    n_items = acc_p.shape[0]
+    for t in nb.prange(n_items):
+        acc, pot = acc_p[t], pot_p[t]
+        acc[:, :] = 0.0
+        pot[:] = 0.0
+        for i in range(t * n // n_items, (t + 1) * n // n_items):
+            xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
+            h_i = h[i]
+            ax = ay = az = 0.0
+            p = 0.0
+            for q in range(count[i]):
+                j = rows[i, q]
+                dx = xi - pos[j, 0]
+                dy = yi - pos[j, 1]
+                dz = zi - pos[j, 2]
+                r2 = dx * dx + dy * dy + dz * dz
+                r = math.sqrt(r2)
+                if j < i and r < 2.0 * h[j]:
+                    continue  # also in j's row: j takes it
+                inv_r = 1.0 / r
+                df = (0.5 * (force_factor(r, h_i, kid) + force_factor(r, h[j], kid))
+                      - inv_r * inv_r * inv_r)
+                dp = 0.5 * (potential_factor(r, h_i, kid) + potential_factor(r, h[j], kid)) \
+                    - inv_r
+                ax -= mass[j] * df * dx
+                ay -= mass[j] * df * dy
+                az -= mass[j] * df * dz
+                p -= mass[j] * dp
+                acc[j, 0] += mass[i] * df * dx
+                acc[j, 1] += mass[i] * df * dy
+                acc[j, 2] += mass[i] * df * dz
+                pot[j] -= mass[i] * dp
+            acc[i, 0] += ax
+            acc[i, 1] += ay
+            acc[i, 2] += az
+            pot[i] += p
+
+
+@nb.njit(cache=True, parallel=True)
+def _add_items(acc_p, pot_p, acc, pot):
+    """acc, pot += the work items' partial sums, added in item order."""
+    for i in nb.prange(acc.shape[0]):
+        for t in range(acc_p.shape[0]):
+            acc[i, 0] += acc_p[t, i, 0]
+            acc[i, 1] += acc_p[t, i, 1]
+            acc[i, 2] += acc_p[t, i, 2]
+            pot[i] += pot_p[t, i]
+
+
+# Work items of _soft_pairs (fixed: the sums do not depend on the number of threads).
+_ITEMS = 8
+
+
 def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: bool = True,
-                 G: float = 1.0, alpha: float = 0.0, a_ref=None):
+                 G: float = 1.0, alpha: float = 0.0, a_ref=None, pairs=None):
     """Softened self-gravity on ``tree`` (built on pos): accelerations (N, 3) and potentials
     (N,), with E_pot = 1/2 sum m_i phi_i.
 
     Opening criterion: geometric with angle ``theta`` (default), or, with alpha > 0 and
     ``a_ref`` (N,) (each particle's |a| from a recent pass, > 0, in G = 1 units), the relative
     criterion with tolerance alpha (module docstring); a_ref = 0 opens every node for that
-    particle's leaf."""
+    particle's leaf.
+
+    ``pairs`` = (rows, count), the SPH density pass's gather lists at these positions and h
+    (hybrid.sph.density.compute_density; every row complete): the near field is then
+    summed as Newtonian point masses in one vectorised loop (_walk_newton) and the softening
+    added pair by pair over the lists, which hold every pair closer than 2 max(h_i, h_j)
+    (_soft_pairs; Phantom adds the short-range softening in its SPH neighbour loop the same
+    way). Otherwise each near pair tests the softening itself. Thesis star, N = 2e4, cubic
+    spline with 40 neighbours, theta 0.5, two threads: 52.6 against 69.2 ms, median force
+    error 3.5e-4 against 5.7e-4 (docs/performance.md)."""
     pos = np.ascontiguousarray(pos, np.float64)
     mass = np.ascontiguousarray(mass, np.float64)
     h = np.ascontiguousarray(h, np.float64)
@@ -350,6 +509,20 @@ def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: b
     else:
         alpha, a_ref = 0.0, np.zeros(n)  # read, not used
     acc, pot = np.zeros((n, 3)), np.zeros(n)
+    if pairs is not None:
+        rows, count = pairs
+        if count.shape[0] != n or (n and int(count.max()) > rows.shape[1]):
+            raise ValueError("tree_gravity: pair lists incomplete (rows too short)")
+        _walk_newton(pos, mass, h, float(theta), float(alpha), a_ref, bool(quadrupole),
+                     leaf_nodes(tree), tree.perm, tree.start, tree.end, tree.left,
+                     tree.right, tree.lo, tree.hi, mn, com, quad, hmax, bmax, acc, pot)
+        acc_p, pot_p = np.empty((_ITEMS, n, 3)), np.empty((_ITEMS, n))
+        _soft_pairs(rows, count, pos, mass, h, int(kid), acc_p, pot_p)
+        _add_items(acc_p, pot_p, acc, pot)
+        if G != 1.0:
+            acc *= G
+            pot *= G
+        return acc, pot
     _walk(pos, mass, h, int(kid), float(theta), float(alpha), a_ref, bool(quadrupole),
           leaf_nodes(tree),
           tree.perm, tree.start, tree.end, tree.left, tree.right, tree.lo, tree.hi, mn, com,

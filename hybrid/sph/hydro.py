@@ -49,6 +49,7 @@ class Hydro:
         # pass finds a longer row (that pass then falls back to the tree walk)
         self._rows = self._count = self._work = None
         self._row_len = int(1.5 * self.p.n_neighbours) + 16
+        self._lists_valid = False  # whether _rows/_count hold the current state's pairs
 
     def _lists(self, n):
         """The (rows, count) arrays for n particles, or None when they would not fit."""
@@ -60,6 +61,12 @@ class Hydro:
         if self._work is None or self._work[1].shape[1] != n:
             self._work = list_work_arrays(n)
         return self._rows, self._count
+
+    def pair_lists(self):
+        """(rows, count) of the last ``compute`` (each particle's neighbours j != i with
+        r_ij < 2 h_i: every pair closer than 2 max(h_i, h_j) is in one row or both), or None
+        when there are none or the state has changed since (reordered, moved, h updated)."""
+        return (self._rows, self._count) if self._lists_valid else None
 
     def wrap(self, pos: np.ndarray) -> None:
         """Map positions into the periodic box [-L/2, L/2) along periodic axes."""
@@ -80,6 +87,7 @@ class Hydro:
         else:
             perm = self.tree.perm
         gas.reorder(perm)
+        self._lists_valid = False
         self.last_order = perm  # for per-particle arrays kept outside the gas state
         self.tree = None  # its particle indices refer to the old order
 
@@ -91,6 +99,7 @@ class Hydro:
         adiabat held during a star's relaxation).
         """
         p = self.p
+        self._lists_valid = False
         lists = self._lists(gas.n)
         rho, omega, divv, curlv, tree = compute_density(
             gas.pos, gas.mass, gas.h, kid=self.kid, n_ngb=p.n_neighbours, hfloor=p.hfloor,
@@ -121,6 +130,7 @@ class Hydro:
                      gas.acc, gas.du, self.vsig,
                      zeta=gas.zeta if self.self_gravity else None, lists=lists,
                      work=self._work if lists is not None else None)
+        self._lists_valid = lists is not None
 
     def subset(self, gas, members: np.ndarray, acc: np.ndarray, du: np.ndarray,
                update: bool = True) -> None:
@@ -134,6 +144,7 @@ class Hydro:
         Bridge's coupling substeps. Without it, the state of the last full pass is used."""
         p = self.p
         if update:
+            self._lists_valid = False  # positions and the members' h have moved on
             if self.tree is None or self.tree.perm.shape[0] != gas.n:
                 self.tree = build_tree(gas.pos)
             else:
@@ -164,6 +175,7 @@ class Hydro:
         particles' neighbours on the Bridge's substeps; Gadget-2 drifts its inactive
         particles the same way, Springel 2005 sec. 5): with the values of the full pass
         their pair terms would lag by O(tau)."""
+        self._lists_valid = False
         dv = gas.divv[idx] * tau / gas.omega[idx]
         gas.rho[idx] = rho0 * np.exp(-dv)
         gas.h[idx] = np.clip(h0 * np.exp(dv / 3.0), self.p.hfloor, self.p.hceiling)

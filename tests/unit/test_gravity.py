@@ -74,6 +74,48 @@ def test_tree_matches_direct_summation_at_default_theta():
     assert rms < rms_m
 
 
+def _pairs(pos, mass, h, kid=0, n_ngb=128):
+    """h solved again (in place) and the density pass's gather lists at it."""
+    n = pos.shape[0]
+    rows, count = np.empty((n, n), np.int32), np.empty(n, np.int32)
+    compute_density(pos, mass, h, kid=kid, n_ngb=n_ngb, lists=(rows, count))
+    return rows, count
+
+
+@pytest.mark.parametrize("kid", [0, 1])
+def test_point_mass_walk_with_pair_softening_is_direct_summation_when_fully_opened(kid):
+    # theta = 0 opens every node: the walk sums all pairs as point masses and the pair
+    # lists add each softened pair's difference exactly once -> direct summation to
+    # round-off (a pair missed or counted twice would be off by its softening)
+    pos, mass, h = _star_like(1500)
+    pairs = _pairs(pos, mass, h, kid, 64)
+    assert pairs[1].min() > 0
+    a0, p0 = direct_gravity(pos, mass, h, kid)
+    a, p = tree_gravity(build_tree(pos), pos, mass, h, kid, theta=0.0, pairs=pairs)
+    scale = np.linalg.norm(a0, axis=1)
+    assert np.max(np.linalg.norm(a - a0, axis=1) / scale) < 1e-10
+    np.testing.assert_allclose(p, p0, rtol=1e-12)
+
+
+def test_point_mass_walk_with_pair_softening_is_at_least_as_accurate():
+    # at the default theta, the softening from the pairs (every pair in a kernel exactly)
+    pos, mass, h = _star_like(8000)
+    pairs = _pairs(pos, mass, h)
+    tree = build_tree(pos)
+    a0, p0 = direct_gravity(pos, mass, h, 0)
+    errs = []
+    for kw in ({}, {"pairs": pairs}):
+        a, p = tree_gravity(tree, pos, mass, h, 0, **kw)
+        err = np.linalg.norm(a - a0, axis=1) / np.linalg.norm(a0, axis=1)
+        errs.append((np.sqrt(np.mean(err**2)), err.max()))
+        assert 0.5 * np.sum(mass * p) == pytest.approx(0.5 * np.sum(mass * p0), rel=1e-3)
+    (rms_kernel, max_kernel), (rms_pairs, max_pairs) = errs
+    assert rms_pairs < rms_kernel  # measured 2.2e-4 against 3.9e-4
+    assert max_pairs < max_kernel  # 2.1e-3 against 2.4e-3
+    with pytest.raises(ValueError, match="incomplete"):
+        tree_gravity(tree, pos, mass, h, 0, pairs=(pairs[0][:, :5], pairs[1]))
+
+
 def test_relative_opening_criterion_converges_to_direct_summation():
     # the relative criterion holds each node's dropped (octupole) term below alpha |a_ref|:
     # the whole error distribution follows alpha down to direct summation
