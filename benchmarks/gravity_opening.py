@@ -5,7 +5,9 @@ SPH smoothing lengths.
 
     python benchmarks/gravity_opening.py [--n 20000] [--kernel cubic_spline] [--ngb 40]
 
-The relative criterion's reference |a| is taken from a geometric (theta 0.5) pass, as the
+Each criterion is timed both ways the walk can soften (hybrid.gravity.tree): "pairs" (what a
+run does: point-mass near field, the softening added over the SPH density pass's pair
+lists) and "walk" (each near pair tests the softening itself). The relative criterion's reference |a| is taken from a geometric (theta 0.5) pass, as the
 gravity stage takes it from the last step's. Errors are |a - a_direct| / |a_direct| per
 particle; E_pot is compared with direct summation's.
 """
@@ -37,7 +39,10 @@ def main():
     pos = stretch_map(hcp_ball(a.n), prof)
     mass = np.full(a.n, 8.0 / a.n)
     h = np.full(a.n, 0.3)
-    _, _, _, _, tree = compute_density(pos, mass, h, kid=kid, n_ngb=a.ngb)
+    # the density pass's pair lists, rows long enough for the sparse outskirts
+    rows, count = np.empty((a.n, 16 * a.ngb), np.int32), np.empty(a.n, np.int32)
+    _, _, _, _, tree = compute_density(pos, mass, h, kid=kid, n_ngb=a.ngb,
+                                       lists=(rows, count))
     a0, p0 = direct_gravity(pos, mass, h, kid)
     g0 = np.linalg.norm(a0, axis=1)
     e0 = 0.5 * np.sum(mass * p0)
@@ -45,12 +50,16 @@ def main():
     a_ref = np.linalg.norm(a_geo, axis=1)
     print(f"N = {a.n}, {a.kernel} with {a.ngb} neighbours, quadrupoles; medians of "
           f"{a.repeats} walks")
-    print(f"{'criterion':22s} {'time':>9s} {'median':>9s} {'p90':>9s} {'p99':>9s} "
+    print(f"{'criterion':22s} {'softening':9s} {'time':>9s} {'median':>9s} {'p90':>9s} {'p99':>9s} "
           f"{'max':>9s} {'E_pot':>9s}")
     cases = [(f"geometric theta {t}", float(t), 0.0) for t in a.thetas.split(",")]
     cases += [(f"relative alpha {al}", 0.5, float(al)) for al in a.alphas.split(",")]
-    for name, theta, alpha in cases:
+    cases = [(name, mode, theta, alpha) for name, theta, alpha in cases
+             for mode in ("pairs", "walk")]
+    for name, mode, theta, alpha in cases:
         kw = dict(alpha=alpha, a_ref=a_ref) if alpha > 0 else {}
+        if mode == "pairs":
+            kw["pairs"] = (rows, count)
         tree_gravity(tree, pos, mass, h, kid, theta, **kw)  # compile / warm
         ts = []
         for _ in range(a.repeats):
@@ -59,7 +68,7 @@ def main():
             ts.append(time.perf_counter() - t0)
         err = np.linalg.norm(acc - a0, axis=1) / g0
         de = abs(0.5 * np.sum(mass * pot) / e0 - 1.0)
-        print(f"{name:22s} {statistics.median(ts) * 1e3:6.1f} ms {np.median(err):9.2e} "
+        print(f"{name:22s} {mode:9s} {statistics.median(ts) * 1e3:6.1f} ms {np.median(err):9.2e} "
               f"{np.percentile(err, 90):9.2e} {np.percentile(err, 99):9.2e} "
               f"{err.max():9.2e} {de:9.2e}")
 

@@ -6,7 +6,7 @@ neighbours, the set-up of Phantom's Sedov figure quoted in the issue; ``--kernel
 ``--ngb`` select others (the shipped default is Wendland C4 with 128).
 
     python benchmarks/sph_throughput.py [--res 46] [--kernel cubic_spline] [--ngb 58]
-                                        [--repeats 5] [--steps 3]
+                                        [--repeats 5] [--steps 3] [--walk]
 """
 import argparse
 import statistics
@@ -32,6 +32,8 @@ def main():
     ap.add_argument("--ngb", type=int, default=58)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--steps", type=int, default=3)
+    ap.add_argument("--walk", action="store_true",
+                    help="force pass by tree walk, not from the density pass's pair lists")
     a = ap.parse_args()
     scene = hybrid.Scene.from_toml(SCENES / "sedov.toml",
                                    [f"initial.resolution={a.res}", f"sph.kernel={a.kernel!r}",
@@ -40,6 +42,9 @@ def main():
     for _ in range(a.steps):  # compiles, and moves the state off the initial lattice
         sim.step()
     g, hy = sim.gas, sim.hydro
+    # the pair lists the run's force pass takes from the density pass (Hydro.compute);
+    # --walk times the tree-walk force pass instead
+    lists = None if a.walk else hy.list_arrays(g.n)
     stages = {k: [] for k in ("tree", "density", "forces")}
     for _ in range(a.repeats):
         t = time.perf_counter()
@@ -47,17 +52,18 @@ def main():
         stages["tree"].append(time.perf_counter() - t)
         t = time.perf_counter()
         compute_density(g.pos, g.mass, g.h, kid=hy.kid, n_ngb=a.ngb, box=hy.box, tree=tree,
-                        vel=g.vel)
+                        vel=g.vel, lists=lists)
         stages["density"].append(time.perf_counter() - t)
         t = time.perf_counter()
         hydro_forces(tree, g.pos, g.vel, g.mass, g.h, g.rho, g.omega, g.pressure, g.cs,
                      g.divv, g.curlv, hy.box, hy.kid, 1.0, 2.0, True, 0, g.acc, g.du,
-                     hy.vsig)
+                     hy.vsig, lists=lists, work=None if lists is None else hy.list_work)
         stages["forces"].append(time.perf_counter() - t)
     med = {k: statistics.median(v) for k, v in stages.items()}
     total = sum(med.values())
     threads = numba.get_num_threads()
     off, _ = neighbour_lists(tree, g.pos, 2.0 * g.h, hy.box)
+    print(f"force pass: {'tree walk' if lists is None else 'pair lists'}")
     print(f"Sedov N = {g.n}, kernel {a.kernel}, target neighbours {a.ngb} "
           f"(mean within 2h: {np.diff(off).mean():.1f}), threads = {threads}")
     for k, v in med.items():

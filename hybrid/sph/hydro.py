@@ -51,8 +51,10 @@ class Hydro:
         self._row_len = int(1.5 * self.p.n_neighbours) + 16
         self._lists_valid = False  # whether _rows/_count hold the current state's pairs
 
-    def _lists(self, n):
-        """The (rows, count) arrays for n particles, or None when they would not fit."""
+    def list_arrays(self, n):
+        """The (rows, count) storage of the density pass's pair lists for n particles
+        (reused between calls; also sizes the force pass's partial sums, ``_work``), or
+        None when it would exceed LIST_BYTES_MAX."""
         if n * self._row_len * 4 > LIST_BYTES_MAX:
             return None
         if self._rows is None or self._rows.shape != (n, self._row_len):
@@ -61,6 +63,11 @@ class Hydro:
         if self._work is None or self._work[1].shape[1] != n:
             self._work = list_work_arrays(n)
         return self._rows, self._count
+
+    @property
+    def list_work(self):
+        """The force pass's partial-sum arrays that go with list_arrays."""
+        return self._work
 
     def pair_lists(self):
         """(rows, count) of the last ``compute`` (each particle's neighbours j != i with
@@ -100,7 +107,7 @@ class Hydro:
         """
         p = self.p
         self._lists_valid = False
-        lists = self._lists(gas.n)
+        lists = self.list_arrays(gas.n)
         rho, omega, divv, curlv, tree = compute_density(
             gas.pos, gas.mass, gas.h, kid=self.kid, n_ngb=p.n_neighbours, hfloor=p.hfloor,
             hceiling=p.hceiling, box=self.box, vel=gas.vel,
