@@ -225,6 +225,38 @@ def _gather_group(far, nf, near, nn, mn, com, quad, quadrupole, perm, start, end
     noff[nn] = o
 
 
+@nb.njit(cache=True, inline="always")
+def _group(leaf, theta, alpha, a_ref, quadrupole, perm, start, end, left, right, lo, hi, mn,
+           com, quad, hmax, bmax, pos, mass, h, far, near, stack, fb, noff, nbuf, nidx, box0):
+    """One group's interaction lists (_interaction_lists, with the group's smallest a_ref)
+    and their contiguous copies (_gather_group), the buffers grown as needed. Returns the
+    buffers (new ones where they grew), nf, nn and the number of near particles. box0 is
+    the zero box (gravity is not periodic)."""
+    a_leaf = np.inf
+    for k in range(start[leaf], end[leaf]):
+        a_leaf = min(a_leaf, a_ref[perm[k]])
+    nf, nn = _interaction_lists(leaf, theta, alpha, a_leaf, hmax[leaf], left, right, lo, hi,
+                                mn, com, hmax, bmax, far, near, stack, box0)
+    if nf > far.shape[0] or nn > near.shape[0]:
+        far = np.empty(2 * max(nf, far.shape[0]), np.int64)
+        near = np.empty(2 * max(nn, near.shape[0]), np.int64)
+        nf, nn = _interaction_lists(leaf, theta, alpha, a_leaf, hmax[leaf], left, right, lo,
+                                    hi, mn, com, hmax, bmax, far, near, stack, box0)
+    if nf > fb.shape[1]:
+        fb = np.empty((10, 2 * nf))
+    if nn + 1 > noff.shape[0]:
+        noff = np.empty(2 * nn + 1, np.int64)
+    n_near = 0
+    for q in range(nn):
+        n_near += end[near[q]] - start[near[q]]
+    if n_near > nidx.shape[0]:
+        nbuf = np.empty((5, 2 * n_near))
+        nidx = np.empty(2 * n_near, np.int64)
+    _gather_group(far, nf, near, nn, mn, com, quad, quadrupole, perm, start, end, pos, mass, h,
+                  fb, noff, nbuf, nidx)
+    return far, near, fb, noff, nbuf, nidx, nf, nn, n_near
+
+
 @nb.njit(cache=True, inline="always", fastmath=True)
 def _far_sum(x, y, z, fb, nf):
     """Acceleration and potential at (x, y, z) of the group's accepted nodes: the multipole
@@ -269,37 +301,16 @@ def _walk(pos, mass, h, kid, theta, alpha, a_ref, quadrupole, leaves, perm, star
         noff = np.empty(257, np.int64)
         nbuf = np.empty((5, 4096))
         nidx = np.empty(4096, np.int64)
-        box0 = np.zeros(3)  # gravity is not periodic
+        box0 = np.zeros(3)
         for li in range(ch * CHUNK_LEAVES, min(nl, (ch + 1) * CHUNK_LEAVES)):
             leaf = leaves[li]
-            a_leaf = np.inf
-            for k in range(start[leaf], end[leaf]):
-                a_leaf = min(a_leaf, a_ref[perm[k]])
-            nf, nn = _interaction_lists(leaf, theta, alpha, a_leaf, hmax[leaf], left, right,
-                                        lo, hi, mn, com, hmax, bmax, far, near, stack, box0)
-            if nf > far.shape[0] or nn > near.shape[0]:
-                far = np.empty(2 * max(nf, far.shape[0]), np.int64)
-                near = np.empty(2 * max(nn, near.shape[0]), np.int64)
-                nf, nn = _interaction_lists(leaf, theta, alpha, a_leaf, hmax[leaf], left,
-                                            right, lo, hi, mn, com, hmax, bmax, far, near,
-                                            stack, box0)
-            if nf > fb.shape[1]:
-                fb = np.empty((10, 2 * nf))
-            if nn + 1 > noff.shape[0]:
-                noff = np.empty(2 * nn + 1, np.int64)
-            n_near = 0
-            for q in range(nn):
-                n_near += end[near[q]] - start[near[q]]
-            if n_near > nidx.shape[0]:
-                nbuf = np.empty((5, 2 * n_near))
-                nidx = np.empty(2 * n_near, np.int64)
-            _gather_group(far, nf, near, nn, mn, com, quad, quadrupole, perm, start, end, pos,
-                          mass, h, fb, noff, nbuf, nidx)
+            far, near, fb, noff, nbuf, nidx, nf, nn, n_near = _group(
+                leaf, theta, alpha, a_ref, quadrupole, perm, start, end, left, right, lo, hi,
+                mn, com, quad, hmax, bmax, pos, mass, h, far, near, stack, fb, noff, nbuf,
+                nidx, box0)
             for k in range(start[leaf], end[leaf]):
                 i = perm[k]
                 x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
-                ax = ay = az = 0.0
-                p = 0.0
                 ax, ay, az, p = _far_sum(x, y, z, fb, nf)
                 hi_ = h[i]
                 for q in range(nn):
@@ -366,32 +377,13 @@ def _walk_newton(pos, mass, h, theta, alpha, a_ref, quadrupole, leaves, perm, st
         noff = np.empty(257, np.int64)
         nbuf = np.empty((5, 4096))
         nidx = np.empty(4096, np.int64)
-        box0 = np.zeros(3)  # gravity is not periodic
+        box0 = np.zeros(3)
         for li in range(ch * CHUNK_LEAVES, min(nl, (ch + 1) * CHUNK_LEAVES)):
             leaf = leaves[li]
-            a_leaf = np.inf
-            for k in range(start[leaf], end[leaf]):
-                a_leaf = min(a_leaf, a_ref[perm[k]])
-            nf, nn = _interaction_lists(leaf, theta, alpha, a_leaf, hmax[leaf], left, right,
-                                        lo, hi, mn, com, hmax, bmax, far, near, stack, box0)
-            if nf > far.shape[0] or nn > near.shape[0]:
-                far = np.empty(2 * max(nf, far.shape[0]), np.int64)
-                near = np.empty(2 * max(nn, near.shape[0]), np.int64)
-                nf, nn = _interaction_lists(leaf, theta, alpha, a_leaf, hmax[leaf], left,
-                                            right, lo, hi, mn, com, hmax, bmax, far, near,
-                                            stack, box0)
-            if nf > fb.shape[1]:
-                fb = np.empty((10, 2 * nf))
-            if nn + 1 > noff.shape[0]:
-                noff = np.empty(2 * nn + 1, np.int64)
-            n_near = 0
-            for q in range(nn):
-                n_near += end[near[q]] - start[near[q]]
-            if n_near > nidx.shape[0]:
-                nbuf = np.empty((5, 2 * n_near))
-                nidx = np.empty(2 * n_near, np.int64)
-            _gather_group(far, nf, near, nn, mn, com, quad, quadrupole, perm, start, end, pos,
-                          mass, h, fb, noff, nbuf, nidx)
+            far, near, fb, noff, nbuf, nidx, nf, nn, n_near = _group(
+                leaf, theta, alpha, a_ref, quadrupole, perm, start, end, left, right, lo, hi,
+                mn, com, quad, hmax, bmax, pos, mass, h, far, near, stack, fb, noff, nbuf,
+                nidx, box0)
             for k in range(start[leaf], end[leaf]):
                 i = perm[k]
                 x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
