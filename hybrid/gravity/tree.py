@@ -285,12 +285,87 @@ def _far_sum(x, y, z, fb, nf):
     return ax, ay, az, p
 
 
+@nb.njit(cache=True, inline="always", fastmath=True)
+def _near_point_masses(x, y, z, nbuf, n_near):
+    """Acceleration and potential at (x, y, z) of the group's near particles as point masses
+    (the particle itself, at r = 0, adds nothing): one branch-free, vectorisable loop."""
+    ax = ay = az = 0.0
+    p = 0.0
+    for o in range(n_near):
+        dx = x - nbuf[0, o]
+        dy = y - nbuf[1, o]
+        dz = z - nbuf[2, o]
+        r2 = dx * dx + dy * dy + dz * dz
+        inv_r = 1.0 / math.sqrt(r2) if r2 > 0.0 else 0.0
+        mr = nbuf[3, o] * inv_r
+        f = mr * inv_r * inv_r
+        ax -= f * dx
+        ay -= f * dy
+        az -= f * dz
+        p -= mr
+    return ax, ay, az, p
+
+
+@nb.njit(cache=True, inline="always", fastmath=True)
+def _near_softened(i, x, y, z, leaf, near, nn, noff, nbuf, nidx, h, kid, theta, alpha, a_ref,
+                   mn, com, quad, quadrupole, hmax, bmax):
+    """Acceleration and potential at particle i of the group's near leaves, each leaf first
+    tried as a multipole from i's own position (Barnes 1990's per-particle refinement), the
+    rest pair by pair with the kernel softening."""
+    ax = ay = az = 0.0
+    p = 0.0
+    hi_ = h[i]
+    for q in range(nn):
+        node = near[q]
+        # a leaf too close for the whole group may still pass from this particle
+        dx = x - com[node, 0]
+        dy = y - com[node, 1]
+        dz = z - com[node, 2]
+        d2 = dx * dx + dy * dy + dz * dz
+        soft = 2.0 * max(hi_, hmax[node])
+        if node != leaf and _accept(node, d2, soft, theta, alpha, a_ref[i], mn, bmax):
+            fx, fy, fz, fp = _multipole(x, y, z, node, mn, com, quad, quadrupole)
+            ax += fx
+            ay += fy
+            az += fz
+            p += fp
+            continue
+        for o in range(noff[q], noff[q + 1]):
+            if nidx[o] == i:
+                continue
+            dx = x - nbuf[0, o]
+            dy = y - nbuf[1, o]
+            dz = z - nbuf[2, o]
+            r2 = dx * dx + dy * dy + dz * dz
+            h_j = nbuf[4, o]
+            s2 = 2.0 * max(hi_, h_j)
+            if r2 >= s2 * s2:  # both kernels: plain Newtonian
+                inv_r = 1.0 / math.sqrt(r2)
+                f = nbuf[3, o] * inv_r * inv_r * inv_r
+                pp = nbuf[3, o] * inv_r
+            else:
+                r = math.sqrt(r2)
+                f = 0.5 * nbuf[3, o] * (force_factor(r, hi_, kid)
+                                        + force_factor(r, h_j, kid))
+                pp = 0.5 * nbuf[3, o] * (potential_factor(r, hi_, kid)
+                                         + potential_factor(r, h_j, kid))
+            ax -= f * dx
+            ay -= f * dy
+            az -= f * dz
+            p -= pp
+    return ax, ay, az, p
+
+
 # fastmath: lets LLVM vectorise the sums over the group's contiguous buffers (1.8x on one
 # thread at N = 2e4, results within 4e-15 of the strict-IEEE walk); each particle's sums
 # still run in a fixed order on one thread, so they do not depend on the thread count.
 @nb.njit(cache=True, parallel=True, fastmath=True)
-def _walk(pos, mass, h, kid, theta, alpha, a_ref, quadrupole, leaves, perm, start, end, left,
-          right, lo, hi, mn, com, quad, hmax, bmax, acc, pot):
+def _walk(pos, mass, h, kid, theta, alpha, a_ref, quadrupole, point_near, leaves, perm, start,
+          end, left, right, lo, hi, mn, com, quad, hmax, bmax, acc, pot):
+    """The walk: each group's far nodes as multipoles; its near leaves as point masses with
+    point_near (their softening then comes from _soft_pairs, exactly, whether the walk summed
+    a pair directly or within a multipole), else softened, with the per-particle
+    refinement."""
     nl = leaves.shape[0]
     n_chunks = (nl + CHUNK_LEAVES - 1) // CHUNK_LEAVES
     for ch in nb.prange(n_chunks):
@@ -312,98 +387,16 @@ def _walk(pos, mass, h, kid, theta, alpha, a_ref, quadrupole, leaves, perm, star
                 i = perm[k]
                 x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
                 ax, ay, az, p = _far_sum(x, y, z, fb, nf)
-                hi_ = h[i]
-                for q in range(nn):
-                    node = near[q]
-                    # a leaf too close for the whole group may still pass the opening test
-                    # from this particle (Barnes 1990's per-particle refinement)
-                    dx = x - com[node, 0]
-                    dy = y - com[node, 1]
-                    dz = z - com[node, 2]
-                    d2 = dx * dx + dy * dy + dz * dz
-                    soft = 2.0 * max(hi_, hmax[node])
-                    if node != leaf and _accept(node, d2, soft, theta, alpha, a_ref[i], mn,
-                                                bmax):
-                        fx, fy, fz, fp = _multipole(x, y, z, node, mn, com, quad, quadrupole)
-                        ax += fx
-                        ay += fy
-                        az += fz
-                        p += fp
-                        continue
-                    for o in range(noff[q], noff[q + 1]):
-                        if nidx[o] == i:
-                            continue
-                        dx = x - nbuf[0, o]
-                        dy = y - nbuf[1, o]
-                        dz = z - nbuf[2, o]
-                        r2 = dx * dx + dy * dy + dz * dz
-                        h_j = nbuf[4, o]
-                        s2 = 2.0 * max(hi_, h_j)
-                        if r2 >= s2 * s2:  # both kernels: plain Newtonian
-                            inv_r = 1.0 / math.sqrt(r2)
-                            f = nbuf[3, o] * inv_r * inv_r * inv_r
-                            pp = nbuf[3, o] * inv_r
-                        else:
-                            r = math.sqrt(r2)
-                            f = 0.5 * nbuf[3, o] * (force_factor(r, hi_, kid)
-                                                    + force_factor(r, h_j, kid))
-                            pp = 0.5 * nbuf[3, o] * (potential_factor(r, hi_, kid)
-                                                     + potential_factor(r, h_j, kid))
-                        ax -= f * dx
-                        ay -= f * dy
-                        az -= f * dz
-                        p -= pp
-                acc[i, 0] = ax
-                acc[i, 1] = ay
-                acc[i, 2] = az
-                pot[i] = p
-
-
-@nb.njit(cache=True, parallel=True, fastmath=True)
-def _walk_newton(pos, mass, h, theta, alpha, a_ref, quadrupole, leaves, perm, start, end,
-                 left, right, lo, hi, mn, com, quad, hmax, bmax, acc, pot):
-    """The walk with a Newtonian near field: nodes are accepted as in _walk, and every
-    particle of the group's near leaves (itself excluded, by r = 0) is summed as a point
-    mass in one branch-free, vectorisable loop over the group's buffer (no per-particle
-    refinement: direct summation is exact). The pairs inside a kernel get their softening
-    from _soft_pairs, exactly, whether the walk summed them directly or in a multipole."""
-    nl = leaves.shape[0]
-    n_chunks = (nl + CHUNK_LEAVES - 1) // CHUNK_LEAVES
-    for ch in nb.prange(n_chunks):
-        far = np.empty(512, np.int64)
-        near = np.empty(256, np.int64)
-        stack = np.empty(128, np.int64)
-        fb = np.empty((10, 512))
-        noff = np.empty(257, np.int64)
-        nbuf = np.empty((5, 4096))
-        nidx = np.empty(4096, np.int64)
-        box0 = np.zeros(3)
-        for li in range(ch * CHUNK_LEAVES, min(nl, (ch + 1) * CHUNK_LEAVES)):
-            leaf = leaves[li]
-            far, near, fb, noff, nbuf, nidx, nf, nn, n_near = _group(
-                leaf, theta, alpha, a_ref, quadrupole, perm, start, end, left, right, lo, hi,
-                mn, com, quad, hmax, bmax, pos, mass, h, far, near, stack, fb, noff, nbuf,
-                nidx, box0)
-            for k in range(start[leaf], end[leaf]):
-                i = perm[k]
-                x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
-                ax, ay, az, p = _far_sum(x, y, z, fb, nf)
-                for o in range(n_near):
-                    dx = x - nbuf[0, o]
-                    dy = y - nbuf[1, o]
-                    dz = z - nbuf[2, o]
-                    r2 = dx * dx + dy * dy + dz * dz
-                    inv_r = 1.0 / math.sqrt(r2) if r2 > 0.0 else 0.0
-                    mr = nbuf[3, o] * inv_r
-                    f = mr * inv_r * inv_r
-                    ax -= f * dx
-                    ay -= f * dy
-                    az -= f * dz
-                    p -= mr
-                acc[i, 0] = ax
-                acc[i, 1] = ay
-                acc[i, 2] = az
-                pot[i] = p
+                if point_near:
+                    fx, fy, fz, fp = _near_point_masses(x, y, z, nbuf, n_near)
+                else:
+                    fx, fy, fz, fp = _near_softened(i, x, y, z, leaf, near, nn, noff, nbuf,
+                                                    nidx, h, kid, theta, alpha, a_ref, mn,
+                                                    com, quad, quadrupole, hmax, bmax)
+                acc[i, 0] = ax + fx
+                acc[i, 1] = ay + fy
+                acc[i, 2] = az + fz
+                pot[i] = p + fp
 
 
 @nb.njit(cache=True, parallel=True)
@@ -480,7 +473,7 @@ def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: b
 
     ``pairs`` = (rows, count), the SPH density pass's gather lists at these positions and h
     (hybrid.sph.density.compute_density; every row complete): the near field is then
-    summed as Newtonian point masses in one vectorised loop (_walk_newton) and the softening
+    summed as Newtonian point masses in one vectorised loop (_near_point_masses) and the softening
     added pair by pair over the lists, which hold every pair closer than 2 max(h_i, h_j)
     (_soft_pairs; Phantom adds the short-range softening in its SPH neighbour loop the same
     way). Otherwise each near pair tests the softening itself. Thesis star, N = 2e4, cubic
@@ -505,9 +498,9 @@ def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: b
         rows, count = pairs
         if count.shape[0] != n or (n and int(count.max()) > rows.shape[1]):
             raise ValueError("tree_gravity: pair lists incomplete (rows too short)")
-        _walk_newton(pos, mass, h, float(theta), float(alpha), a_ref, bool(quadrupole),
-                     leaf_nodes(tree), tree.perm, tree.start, tree.end, tree.left,
-                     tree.right, tree.lo, tree.hi, mn, com, quad, hmax, bmax, acc, pot)
+        _walk(pos, mass, h, int(kid), float(theta), float(alpha), a_ref, bool(quadrupole),
+              True, leaf_nodes(tree), tree.perm, tree.start, tree.end, tree.left, tree.right,
+              tree.lo, tree.hi, mn, com, quad, hmax, bmax, acc, pot)
         acc_p, pot_p = np.empty((_ITEMS, n, 3)), np.empty((_ITEMS, n))
         _soft_pairs(rows, count, pos, mass, h, int(kid), acc_p, pot_p)
         _add_items(acc_p, pot_p, acc, pot)
@@ -516,9 +509,8 @@ def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: b
             pot *= G
         return acc, pot
     _walk(pos, mass, h, int(kid), float(theta), float(alpha), a_ref, bool(quadrupole),
-          leaf_nodes(tree),
-          tree.perm, tree.start, tree.end, tree.left, tree.right, tree.lo, tree.hi, mn, com,
-          quad, hmax, bmax, acc, pot)
+          False, leaf_nodes(tree), tree.perm, tree.start, tree.end, tree.left, tree.right,
+          tree.lo, tree.hi, mn, com, quad, hmax, bmax, acc, pot)
     if G != 1.0:
         acc *= G
         pot *= G

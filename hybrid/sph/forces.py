@@ -121,6 +121,18 @@ def _pair(i, j, dx, dy, dz, r2, h_i, inv_hi, inv_hi4, vel, h, rho, pr, fbal, zt,
 
 
 @nb.njit(cache=True, inline="always")
+def _add_other_side(acc, du, vsig, j, cj, dx, dy, dz, du_j, vs_pair):
+    """Particle j's side of a pair summed once: acceleration cj r_ij (r_ji = -r_ij), du/dt
+    and the pair signal speed."""
+    acc[j, 0] += cj * dx
+    acc[j, 1] += cj * dy
+    acc[j, 2] += cj * dz
+    du[j] += du_j
+    if vs_pair > vsig[j]:
+        vsig[j] = vs_pair
+
+
+@nb.njit(cache=True, inline="always")
 def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel, mass, h, rho,
                      pr, fbal, zt, inv_h, cs, use_zeta, box, kid, alpha, beta, balsara, visc,
                      acc, du, vsig, in_set):
@@ -180,13 +192,8 @@ def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel,
             dui += mass[j] * gi * vdotr
             dvisc += mass[j] * pi_ij * gbar * vdotr
             if scatter:  # j > i if a member (above)
-                cj = mass[i] * (b_p + b_z)
-                acc[j, 0] += cj * dx
-                acc[j, 1] += cj * dy
-                acc[j, 2] += cj * dz
-                du[j] += mass[i] * (pr[j] * gj + 0.5 * pi_ij * gbar) * vdotr
-                if vs_pair > vsig[j]:
-                    vsig[j] = vs_pair
+                _add_other_side(acc, du, vsig, j, mass[i] * (b_p + b_z), dx, dy, dz,
+                                mass[i] * (pr[j] * gj + 0.5 * pi_ij * gbar) * vdotr, vs_pair)
     if scatter:
         acc[i, 0] += ax
         acc[i, 1] += ay
@@ -253,13 +260,8 @@ def _forces_lists(rows, count, pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs, 
                 az -= ci * dz
                 dui += mass[j] * gi * vdotr
                 dvisc += mass[j] * pi_ij * gbar * vdotr
-                cj = mass[i] * b
-                acc[j, 0] += cj * dx
-                acc[j, 1] += cj * dy
-                acc[j, 2] += cj * dz
-                du[j] += mass[i] * (pr[j] * gj + 0.5 * pi_ij * gbar) * vdotr
-                if vs_pair > vsig[j]:
-                    vsig[j] = vs_pair
+                _add_other_side(acc, du, vsig, j, mass[i] * b, dx, dy, dz,
+                                mass[i] * (pr[j] * gj + 0.5 * pi_ij * gbar) * vdotr, vs_pair)
             acc[i, 0] += ax
             acc[i, 1] += ay
             acc[i, 2] += az
