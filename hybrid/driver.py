@@ -478,7 +478,8 @@ class Simulation:
             row["e_int"] = ei
             row["n_fast"] = int(np.count_nonzero(gas.fast))
             if self.gravity is not None:
-                e_pot += self.gravity.energy(gas)
+                # the tree and pair lists of the last full pass, at these positions
+                e_pot += self.gravity.energy(gas, self.hydro.tree, self.hydro.pair_lists())
             if self.coupling is not None:
                 e_pot += self.coupling.energy
             p += (gas.mass[:, None] * gas.vel).sum(axis=0)

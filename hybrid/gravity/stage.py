@@ -63,10 +63,24 @@ class SelfGravity:
         subset_near_gravity(tree, members, gas.r_switch, gas.pos, gas.mass, gas.h, self.kid,
                             acc)
 
-    @staticmethod
-    def energy(gas) -> float:
-        """E_pot = 1/2 sum_i m_i phi_i."""
-        return float(0.5 * np.sum(gas.mass * gas.pot))
+    def energy(self, gas, tree=None, pairs=None) -> float:
+        """E_pot = 1/2 sum_i m_i phi_i, from the potential of the last pass (gas.pot).
+
+        With gravity.opening = "relative" and ``tree`` (built or refitted on the current
+        positions; ``pairs`` as for ``compute``), phi comes from a pass by the angle
+        gravity.theta at the same state instead: the relative criterion bounds each node's
+        force error against alpha |a|, not its potential error, so far nodes (small forces,
+        large potentials) are accepted early and its E_pot is ~5x less accurate than the
+        geometric pass's (2.2e-5 against 4.7e-6 of E on the thesis star; in the disrupted
+        phase its error grew 1.3e-4 -> 4.5e-4 of E in one t_unit while the energy summed
+        directly changed by 4e-5, docs/scenes.md). The energy diagnostic would show that
+        error as drift; one extra walk per diagnostics row makes it as trustworthy as
+        with the geometric criterion."""
+        pot = gas.pot
+        if self.p.method == "tree" and self.p.opening == "relative" and tree is not None:
+            _, pot = tree_gravity(tree, gas.pos, gas.mass, gas.h, self.kid,
+                                  float(self.p.theta), bool(self.p.quadrupole), pairs=pairs)
+        return float(0.5 * np.sum(gas.mass * pot))
 
 
 class PointMassCoupling:

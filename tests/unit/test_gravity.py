@@ -178,6 +178,44 @@ def test_gravity_stage_takes_the_first_reference_from_a_pass_by_angle():
     assert np.array_equal(gas.acc, a_geo)
 
 
+def test_relative_criterion_energy_comes_from_a_pass_by_angle(scenes_dir):
+    # the relative criterion bounds force errors, not potential errors: the energy
+    # diagnostic takes E_pot from a pass by angle at the same state, which is closer to
+    # direct summation than the relative pass's own potential
+    from hybrid.gravity.stage import SelfGravity
+    from hybrid.scene import GravityParams
+    from hybrid.state import GasState
+
+    import hybrid
+
+    pos, mass, h = _star_like(8000)
+    gas = GasState(pos=pos, vel=np.zeros_like(pos), mass=mass, u=np.ones(len(mass)), h=h)
+    stage = SelfGravity(GravityParams(zero_net_force=False, opening="relative"), 0)
+    tree = build_tree(pos)
+    stage.compute(gas, tree)
+    _, p_geo = tree_gravity(tree, pos, mass, h, 0)
+    _, p0 = direct_gravity(pos, mass, h, 0)
+    e_direct, e_geo = 0.5 * np.sum(mass * p0), 0.5 * np.sum(mass * p_geo)
+    assert stage.energy(gas, tree) == e_geo
+    assert stage.energy(gas) == 0.5 * np.sum(mass * gas.pot)  # no tree: the last pass's
+    assert abs(e_geo - e_direct) < abs(stage.energy(gas) - e_direct)
+    # geometric: the pass's own potential, no extra walk
+    geo = SelfGravity(GravityParams(zero_net_force=False), 0)
+    geo.compute(gas, tree)
+    assert geo.energy(gas, tree) == 0.5 * np.sum(mass * gas.pot) == e_geo
+    # the driver's diagnostic does this on the tree and pair lists of the last full pass
+    scene = hybrid.Scene.from_toml(scenes_dir / "star.toml", [
+        "star.n_particles=400", "star.relax=false", "gravity.opening=relative"])
+    sim = hybrid.Simulation(scene).step().step()
+    g = sim.gas
+    tree = build_tree(g.pos)
+    _, p_geo = tree_gravity(tree, g.pos, g.mass, g.h, sim.hydro.kid, 0.5,
+                            pairs=sim.hydro.pair_lists())
+    e_expected = 0.5 * np.sum(g.mass * p_geo)
+    assert sim.measure()["e_pot"] == pytest.approx(e_expected, rel=1e-13)
+    assert sim.measure()["e_pot"] != 0.5 * np.sum(g.mass * g.pot)
+
+
 def test_uniform_sphere_potential_energy():
     # uniform sphere M = R = 1: E_pot = -3/5 G M^2 / R
     rng = np.random.default_rng(7)
