@@ -149,14 +149,25 @@ def test_relative_opening_criterion_converges_to_direct_summation():
     assert np.linalg.norm(a[k] - a0[k]) < 1e-12 * g0[k]
 
 
-def test_gravity_stage_takes_the_first_reference_from_a_pass_by_angle():
+def _stage(opening):
+    """A gravity stage without the net-force removal."""
     from hybrid.gravity.stage import SelfGravity
     from hybrid.scene import GravityParams
+
+    return SelfGravity(GravityParams(zero_net_force=False, opening=opening), 0)
+
+
+def _gas(n):
+    """The particles of _star_like(n) as a GasState at rest."""
     from hybrid.state import GasState
 
-    pos, mass, h = _star_like(3000)
-    gas = GasState(pos=pos, vel=np.zeros_like(pos), mass=mass, u=np.ones(len(mass)), h=h)
-    stage = SelfGravity(GravityParams(zero_net_force=False, opening="relative"), 0)
+    pos, mass, h = _star_like(n)
+    return GasState(pos=pos, vel=np.zeros_like(pos), mass=mass, u=np.ones(len(mass)), h=h)
+
+
+def test_gravity_stage_takes_the_first_reference_from_a_pass_by_angle():
+    stage, gas = _stage("relative"), _gas(3000)
+    pos, mass, h = gas.pos, gas.mass, gas.h
     tree = build_tree(pos)
     # no |a| yet: a pass by angle gives it, and the first pass is already relative
     stage.compute(gas, tree)
@@ -174,7 +185,7 @@ def test_gravity_stage_takes_the_first_reference_from_a_pass_by_angle():
     assert np.array_equal(gas.acc, a2)
     # geometric: by angle throughout
     gas.acc[:] = 0.0
-    SelfGravity(GravityParams(zero_net_force=False), 0).compute(gas, tree)  # the default
+    _stage("geometric").compute(gas, tree)  # the default
     assert np.array_equal(gas.acc, a_geo)
 
 
@@ -182,15 +193,10 @@ def test_relative_criterion_energy_comes_from_a_pass_by_angle(scenes_dir):
     # the relative criterion bounds force errors, not potential errors: the energy
     # diagnostic takes E_pot from a pass by angle at the same state, which is closer to
     # direct summation than the relative pass's own potential
-    from hybrid.gravity.stage import SelfGravity
-    from hybrid.scene import GravityParams
-    from hybrid.state import GasState
-
     import hybrid
 
-    pos, mass, h = _star_like(8000)
-    gas = GasState(pos=pos, vel=np.zeros_like(pos), mass=mass, u=np.ones(len(mass)), h=h)
-    stage = SelfGravity(GravityParams(zero_net_force=False, opening="relative"), 0)
+    stage, gas = _stage("relative"), _gas(8000)
+    pos, mass, h = gas.pos, gas.mass, gas.h
     tree = build_tree(pos)
     stage.compute(gas, tree)
     _, p_geo = tree_gravity(tree, pos, mass, h, 0)
@@ -200,7 +206,7 @@ def test_relative_criterion_energy_comes_from_a_pass_by_angle(scenes_dir):
     assert stage.energy(gas) == 0.5 * np.sum(mass * gas.pot)  # no tree: the last pass's
     assert abs(e_geo - e_direct) < abs(stage.energy(gas) - e_direct)
     # geometric: the pass's own potential, no extra walk
-    geo = SelfGravity(GravityParams(zero_net_force=False), 0)
+    geo = _stage("geometric")
     geo.compute(gas, tree)
     assert geo.energy(gas, tree) == 0.5 * np.sum(mass * gas.pot) == e_geo
     # the driver's diagnostic does this on the tree and pair lists of the last full pass
