@@ -3,7 +3,8 @@
 ``hybrid run SCENE.toml --out DIR [--set section.key=value ...]`` runs a scene into a run
 directory. Bad input (an unknown key, a wrong type, a value out of range, an unusable output
 directory) exits with status 2 and one line ``error: ...`` on stderr naming the key, before
-anything is written.
+anything is written. While it runs, a progress line goes to stdout about once a minute
+(``--progress SECONDS``; ``--quiet`` for none), and a summary line at the end.
 """
 from __future__ import annotations
 
@@ -32,7 +33,12 @@ def _parser() -> argparse.ArgumentParser:
                    metavar="SECTION.KEY=VALUE", help="override a scene key (repeatable)")
     r.add_argument("--overwrite", action="store_true",
                    help="replace a run already in --out")
-    r.add_argument("--quiet", action="store_true", help="no summary line")
+    r.add_argument("--progress", type=float, default=60.0, metavar="SECONDS",
+                   help="a progress line (time reached, wall time, the recent cost per "
+                        "t_unit and the time left at that rate) at the first diagnostics "
+                        "output after every SECONDS of wall time (default 60; 0: every "
+                        "output)")
+    r.add_argument("--quiet", action="store_true", help="no progress or summary lines")
     i = sub.add_parser("info", help="show the resolved scene and its active stages")
     i.add_argument("scene", help="scene TOML file")
     i.add_argument("--set", dest="overrides", action="append", default=[],
@@ -61,7 +67,11 @@ def main(argv: list[str] | None = None) -> int:
         sim = Simulation(scene, args.out, overwrite=args.overwrite)
     except (SceneError, RunDirectoryError) as exc:
         return _fail(str(exc))
+    if args.progress < 0:
+        return _fail(f"--progress: got {args.progress:g}; give seconds >= 0")
     t0 = time.perf_counter()
+    if not args.quiet:
+        sim.add_output_callback(_Progress(scene.run.name, scene.run.t_end, args.progress, t0))
     try:
         sim.run()
     except FloatingPointError as exc:
@@ -76,6 +86,40 @@ def main(argv: list[str] | None = None) -> int:
               f"{time.perf_counter() - t0:.2f} s wall; relative energy change "
               f"{(e1 - e0) / abs(e0) if e0 else 0.0:.3e}; output in {args.out}")
     return 0
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+class _Progress:
+    """Output callback printing a progress line at most every ``every`` seconds of wall
+    time. The rate is that of the interval since the last line, not the run's mean: a
+    coupled run slows down as gas settles deep in the BH's well (docs/performance.md), so
+    the recent rate is the better guess of what is left."""
+
+    def __init__(self, name: str, t_end: float, every: float, wall0: float):
+        self.name, self.t_end, self.every = name, t_end, every
+        self.wall0 = self.wall = wall0
+        self.t = None
+
+    def __call__(self, sim, row) -> None:
+        now = time.perf_counter()
+        if self.t is None:  # the first output (t = 0): the clock starts here
+            self.t, self.wall = sim.t, now
+            return
+        if now - self.wall < self.every or sim.t <= self.t:
+            return
+        rate = (now - self.wall) / (sim.t - self.t)
+        print(f"{self.name}: t = {sim.t:.6g} of {self.t_end:g} t_unit, {sim.state.steps} "
+              f"steps, {_duration(now - self.wall0)} wall; {rate:.3g} s per t_unit lately, "
+              f"~{_duration(rate * max(self.t_end - sim.t, 0.0))} left at that rate",
+              flush=True)
+        self.t, self.wall = sim.t, now
 
 
 def _info(scene) -> int:

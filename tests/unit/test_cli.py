@@ -146,3 +146,23 @@ def test_numerical_stop_is_one_line_with_status_1_and_a_crash_snapshot(scenes_di
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and "dt_floor" in lines[0]
     assert (out / "snapshots" / "crash.h5").is_file()
+
+
+def test_progress_lines(tmp_path, scenes_dir):
+    base = ["run", str(scenes_dir / "orbit.toml"), "--set", "run.t_end=30", "--set",
+            "output.diagnostics_dt=1"]
+    res = _run(base + ["--out", str(tmp_path / "a"), "--progress", "0"], tmp_path)
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.strip().splitlines()
+    # a line at every diagnostics output after the first (orbit.toml: every 1 t_unit),
+    # then the summary
+    progress = [ln for ln in lines if "left at that rate" in ln]
+    assert len(progress) == 30 and lines[-1].startswith("thesis-orbit: t = 30 t_unit in")
+    assert progress[-1].startswith("thesis-orbit: t = 30 of 30 t_unit") and "~0 s left" in progress[-1]
+    res = _run(base + ["--out", str(tmp_path / "b"), "--progress", "0", "--quiet"], tmp_path)
+    assert res.returncode == 0 and res.stdout == ""
+    res = _run(base + ["--out", str(tmp_path / "c")], tmp_path)  # default: every 60 s
+    assert res.returncode == 0 and "left at that rate" not in res.stdout
+    out = tmp_path / "d"
+    _assert_clean_failure(_run(base + ["--out", str(out), "--progress", "-1"], tmp_path),
+                          "--progress", out)
