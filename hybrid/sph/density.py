@@ -131,6 +131,15 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
             if reach == 0.0:
                 continue
             cand, nc = gather(leaf, reach, False, dummy, left, right, lo, hi, box, cand, stack)
+            # room for every candidate of the leaf, so that no particle's loop below has to
+            # grow (reassign) the buffers: an array reassigned inside a loop makes numba
+            # carry its reference count through the loop, and the distance tests ran ~2x
+            # slower for it
+            n_cand = 0
+            for q in range(nc):
+                n_cand += end[cand[q]] - start[cand[q]]
+            while n_cand > rb.shape[0]:
+                rb, mb, jb = _grow(rb, mb, jb)
             for k in range(start[leaf], end[leaf]):
                 i = perm[k]
                 if not pending[i]:
@@ -142,19 +151,20 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                     node = cand[q]
                     if point_node_dist2(x, y, z, lo, hi, node, box) >= s2:
                         continue
-                    if m + end[node] - start[node] > rb.shape[0]:
-                        rb, mb, jb = _grow(rb, mb, jb)
                     for kk in range(start[node], end[node]):
                         j = perm[kk]
                         dx = periodic_delta(pos[j, 0] - x, box[0])
                         dy = periodic_delta(pos[j, 1] - y, box[1])
                         dz = periodic_delta(pos[j, 2] - z, box[2])
                         r2 = dx * dx + dy * dy + dz * dz
-                        if r2 < s2:
-                            rb[m] = math.sqrt(r2)
-                            mb[m] = mass[j]
-                            jb[m] = j
-                            m += 1
+                        # written always, kept when inside: no unpredictable branch (about
+                        # a quarter of the candidates are inside)
+                        rb[m] = r2
+                        jb[m] = j
+                        m += r2 < s2
+                for q in range(m):
+                    rb[q] = math.sqrt(rb[q])
+                    mb[q] = mass[jb[q]]
                 hmax = 0.5 * search[i]
                 hs, conv, r_s, d_s = _solve_h(h[i], mass[i], rb, mb, m, c, hmax, kid, tol)
                 clamped = False
