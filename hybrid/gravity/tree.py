@@ -5,9 +5,11 @@ the traceless quadrupole Q_ab = sum m (3 x_a x_b - r^2 delta_ab) about the centr
 (shifted to the parent by the parallel-axis rule), the largest h, and b_max, the largest
 distance from the centre of mass to a corner of the node's box.
 
-The walk is done once per leaf (a group of <= LEAF particles; Barnes 1990): a node is
-accepted for the whole group when it passes the opening criterion (below) at d_min, the
-distance from its centre of mass to the group's box. Softening, two ways:
+The walk is done once per group (Barnes 1990): the largest nodes of <= GROUP = 2 LEAF
+particles (hybrid.sph.tree; ~20 on average, which is faster and more accurate than walking
+each leaf, docs/performance.md). A node is accepted for the whole group when it passes the
+opening criterion (below) at d_min, the distance from its centre of mass to the group's
+box. Softening, two ways:
 
 * a node is accepted only if d_min also exceeds both kernel radii 2 h_max (the group's and
   the node's). A pair at (1 - theta) d_min < r_ij < d_min within a kernel can still sit in
@@ -39,7 +41,7 @@ Accepted nodes act on each particle through
     phi = -G [M / r + r.Q.r / (2 r^5)],   a = -G M r / r^3 + G [Q.r / r^5 - 5/2 (r.Q.r) r / r^7]
 
 (r from the node's centre of mass to the particle); the particles of leaves that are not
-accepted interact directly (with the pair softening of hybrid.gravity.softening). Each leaf
+accepted interact directly (with the pair softening of hybrid.gravity.softening). Each group
 writes only its own particles, the softening pairs are summed by a fixed number of work
 items into their own arrays (added in item order), and the order of every sum is fixed by
 the walk, so results do not depend on the thread count.
@@ -52,7 +54,7 @@ import numba as nb
 import numpy as np
 
 from hybrid.gravity.softening import force_factor, potential_factor
-from hybrid.sph.neighbours import CHUNK_LEAVES, leaf_nodes, point_node_dist2
+from hybrid.sph.neighbours import CHUNK_LEAVES, point_node_dist2
 
 __all__ = ["tree_gravity", "node_moments"]
 
@@ -137,7 +139,7 @@ def _accept(node, d2, soft, theta, alpha, a_ref, mn, bmax):
 
 
 @nb.njit(cache=True)
-def _interaction_lists(leaf, theta, alpha, a_leaf, h_leaf, left, right, lo, hi, mn, com, hmax,
+def _interaction_lists(group, theta, alpha, a_group, h_group, left, right, lo, hi, mn, com, hmax,
                        bmax, far, near, stack, box0):
     """Fill far (accepted nodes) and near (leaves to sum directly) for one group; returns
     (n_far, n_near), which may exceed the buffers (the caller grows them and repeats)."""
@@ -148,9 +150,9 @@ def _interaction_lists(leaf, theta, alpha, a_leaf, h_leaf, left, right, lo, hi, 
     while sp > 0:
         sp -= 1
         node = stack[sp]
-        d2 = point_node_dist2(com[node, 0], com[node, 1], com[node, 2], lo, hi, leaf, box0)
-        soft = 2.0 * max(hmax[node], h_leaf)
-        if node != leaf and _accept(node, d2, soft, theta, alpha, a_leaf, mn, bmax):
+        d2 = point_node_dist2(com[node, 0], com[node, 1], com[node, 2], lo, hi, group, box0)
+        soft = 2.0 * max(hmax[node], h_group)
+        if node != group and _accept(node, d2, soft, theta, alpha, a_group, mn, bmax):
             if nf < far.shape[0]:
                 far[nf] = node
             nf += 1
@@ -226,21 +228,21 @@ def _gather_group(far, nf, near, nn, mn, com, quad, quadrupole, perm, start, end
 
 
 @nb.njit(cache=True, inline="always")
-def _group(leaf, theta, alpha, a_ref, quadrupole, perm, start, end, left, right, lo, hi, mn,
+def _group(group, theta, alpha, a_ref, quadrupole, perm, start, end, left, right, lo, hi, mn,
            com, quad, hmax, bmax, pos, mass, h, far, near, stack, fb, noff, nbuf, nidx, box0):
     """One group's interaction lists (_interaction_lists, with the group's smallest a_ref)
     and their contiguous copies (_gather_group), the buffers grown as needed. Returns the
     buffers (new ones where they grew), nf, nn and the number of near particles. box0 is
     the zero box (gravity is not periodic)."""
-    a_leaf = np.inf
-    for k in range(start[leaf], end[leaf]):
-        a_leaf = min(a_leaf, a_ref[perm[k]])
-    nf, nn = _interaction_lists(leaf, theta, alpha, a_leaf, hmax[leaf], left, right, lo, hi,
+    a_group = np.inf
+    for k in range(start[group], end[group]):
+        a_group = min(a_group, a_ref[perm[k]])
+    nf, nn = _interaction_lists(group, theta, alpha, a_group, hmax[group], left, right, lo, hi,
                                 mn, com, hmax, bmax, far, near, stack, box0)
     if nf > far.shape[0] or nn > near.shape[0]:
         far = np.empty(2 * max(nf, far.shape[0]), np.int64)
         near = np.empty(2 * max(nn, near.shape[0]), np.int64)
-        nf, nn = _interaction_lists(leaf, theta, alpha, a_leaf, hmax[leaf], left, right, lo,
+        nf, nn = _interaction_lists(group, theta, alpha, a_group, hmax[group], left, right, lo,
                                     hi, mn, com, hmax, bmax, far, near, stack, box0)
     if nf > fb.shape[1]:
         fb = np.empty((10, 2 * nf))
@@ -307,7 +309,7 @@ def _near_point_masses(x, y, z, nbuf, n_near):
 
 
 @nb.njit(cache=True, inline="always", fastmath=True)
-def _near_softened(i, x, y, z, leaf, near, nn, noff, nbuf, nidx, h, kid, theta, alpha, a_ref,
+def _near_softened(i, x, y, z, group, near, nn, noff, nbuf, nidx, h, kid, theta, alpha, a_ref,
                    mn, com, quad, quadrupole, hmax, bmax):
     """Acceleration and potential at particle i of the group's near leaves, each leaf first
     tried as a multipole from i's own position (Barnes 1990's per-particle refinement), the
@@ -323,7 +325,8 @@ def _near_softened(i, x, y, z, leaf, near, nn, noff, nbuf, nidx, h, kid, theta, 
         dz = z - com[node, 2]
         d2 = dx * dx + dy * dy + dz * dz
         soft = 2.0 * max(hi_, hmax[node])
-        if node != leaf and _accept(node, d2, soft, theta, alpha, a_ref[i], mn, bmax):
+        # (a leaf holding i never passes from i's position: b_max >= d there)
+        if node != group and _accept(node, d2, soft, theta, alpha, a_ref[i], mn, bmax):
             fx, fy, fz, fp = _multipole(x, y, z, node, mn, com, quad, quadrupole)
             ax += fx
             ay += fy
@@ -360,13 +363,13 @@ def _near_softened(i, x, y, z, leaf, near, nn, noff, nbuf, nidx, h, kid, theta, 
 # thread at N = 2e4, results within 4e-15 of the strict-IEEE walk); each particle's sums
 # still run in a fixed order on one thread, so they do not depend on the thread count.
 @nb.njit(cache=True, parallel=True, fastmath=True)
-def _walk(pos, mass, h, kid, theta, alpha, a_ref, quadrupole, point_near, leaves, perm, start,
+def _walk(pos, mass, h, kid, theta, alpha, a_ref, quadrupole, point_near, groups, perm, start,
           end, left, right, lo, hi, mn, com, quad, hmax, bmax, acc, pot):
     """The walk: each group's far nodes as multipoles; its near leaves as point masses with
     point_near (their softening then comes from _soft_pairs, exactly, whether the walk summed
     a pair directly or within a multipole), else softened, with the per-particle
     refinement."""
-    nl = leaves.shape[0]
+    nl = groups.shape[0]
     n_chunks = (nl + CHUNK_LEAVES - 1) // CHUNK_LEAVES
     for ch in nb.prange(n_chunks):
         far = np.empty(512, np.int64)
@@ -378,19 +381,19 @@ def _walk(pos, mass, h, kid, theta, alpha, a_ref, quadrupole, point_near, leaves
         nidx = np.empty(4096, np.int64)
         box0 = np.zeros(3)
         for li in range(ch * CHUNK_LEAVES, min(nl, (ch + 1) * CHUNK_LEAVES)):
-            leaf = leaves[li]
+            group = groups[li]
             far, near, fb, noff, nbuf, nidx, nf, nn, n_near = _group(
-                leaf, theta, alpha, a_ref, quadrupole, perm, start, end, left, right, lo, hi,
+                group, theta, alpha, a_ref, quadrupole, perm, start, end, left, right, lo, hi,
                 mn, com, quad, hmax, bmax, pos, mass, h, far, near, stack, fb, noff, nbuf,
                 nidx, box0)
-            for k in range(start[leaf], end[leaf]):
+            for k in range(start[group], end[group]):
                 i = perm[k]
                 x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
                 ax, ay, az, p = _far_sum(x, y, z, fb, nf)
                 if point_near:
                     fx, fy, fz, fp = _near_point_masses(x, y, z, nbuf, n_near)
                 else:
-                    fx, fy, fz, fp = _near_softened(i, x, y, z, leaf, near, nn, noff, nbuf,
+                    fx, fy, fz, fp = _near_softened(i, x, y, z, group, near, nn, noff, nbuf,
                                                     nidx, h, kid, theta, alpha, a_ref, mn,
                                                     com, quad, quadrupole, hmax, bmax)
                 acc[i, 0] = ax + fx
@@ -469,7 +472,7 @@ def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: b
     Opening criterion: geometric with angle ``theta`` (default), or, with alpha > 0 and
     ``a_ref`` (N,) (each particle's |a| from a recent pass, > 0, in G = 1 units), the relative
     criterion with tolerance alpha (module docstring); a_ref = 0 opens every node for that
-    particle's leaf.
+    particle's group.
 
     ``pairs`` = (rows, count), the SPH density pass's gather lists at these positions and h
     (hybrid.sph.density.compute_density; every row complete): the near field is then
@@ -486,7 +489,7 @@ def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: b
                                              tree.left, tree.right, tree.lo, tree.hi)
     n = pos.shape[0]
     if alpha > 0.0:
-        # a_ref = 0 at a particle accepts no node for its leaf (its sums are then direct)
+        # a_ref = 0 at a particle accepts no node for its group (its sums are then direct)
         if a_ref is None or not np.all(np.asarray(a_ref) >= 0.0):
             raise ValueError("the relative opening criterion needs a finite a_ref >= 0 at "
                              "every particle")
@@ -499,7 +502,7 @@ def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: b
         if count.shape[0] != n or (n and int(count.max()) > rows.shape[1]):
             raise ValueError("tree_gravity: pair lists incomplete (rows too short)")
         _walk(pos, mass, h, int(kid), float(theta), float(alpha), a_ref, bool(quadrupole),
-              True, leaf_nodes(tree), tree.perm, tree.start, tree.end, tree.left, tree.right,
+              True, tree.groups, tree.perm, tree.start, tree.end, tree.left, tree.right,
               tree.lo, tree.hi, mn, com, quad, hmax, bmax, acc, pot)
         acc_p, pot_p = np.empty((_ITEMS, n, 3)), np.empty((_ITEMS, n))
         _soft_pairs(rows, count, pos, mass, h, int(kid), acc_p, pot_p)
@@ -509,7 +512,7 @@ def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: b
             pot *= G
         return acc, pot
     _walk(pos, mass, h, int(kid), float(theta), float(alpha), a_ref, bool(quadrupole),
-          False, leaf_nodes(tree), tree.perm, tree.start, tree.end, tree.left, tree.right,
+          False, tree.groups, tree.perm, tree.start, tree.end, tree.left, tree.right,
           tree.lo, tree.hi, mn, com, quad, hmax, bmax, acc, pot)
     if G != 1.0:
         acc *= G

@@ -23,6 +23,12 @@ import numpy as np
 __all__ = ["Tree", "build_tree", "refit_tree", "node_hmax", "LEAF"]
 
 LEAF = 12
+# Largest group of the gravity walk (one interaction list per group; Barnes 1990). Nodes of
+# up to 2 LEAF particles (~20 on average) instead of the leaves (~10): thesis polytrope,
+# N = 2e4, theta 0.5, 2 threads, interleaved: walk + pair softening 53.1 -> 49.8 ms
+# (medians; 48 particles: 53.2, 96: 68.6 ms), median force error 3.5e-4 -> 2.9e-4 (a larger
+# group box opens more nodes), 99th percentile 2.4e-3 -> 1.9e-3.
+GROUP = 2 * LEAF
 
 
 class Tree(NamedTuple):
@@ -35,6 +41,8 @@ class Tree(NamedTuple):
     hi: np.ndarray
     n_nodes: int
     leaves: np.ndarray  # leaf node indices in tree (spatial) order, found once at build
+    groups: np.ndarray  # the walk groups of the gravity (hybrid.gravity.tree): the largest
+    #                     nodes of <= GROUP particles, in tree order, found once at build
 
 
 @nb.njit(cache=True)
@@ -140,7 +148,31 @@ def build_tree(pos: np.ndarray, leaf: int = LEAF) -> Tree:
     perm, start, end, left, right, lo, hi, m = _build(pos, leaf)
     left = left[:m]
     leaves = np.ascontiguousarray(np.nonzero(left < 0)[0], dtype=np.int64)
-    return Tree(perm, start[:m], end[:m], left, right[:m], lo[:m], hi[:m], int(m), leaves)
+    start, end, right = start[:m], end[:m], right[:m]
+    return Tree(perm, start, end, left, right, lo[:m], hi[:m], int(m), leaves,
+                _groups(start, end, left, right, GROUP))
+
+
+@nb.njit(cache=True)
+def _groups(start, end, left, right, size):
+    """The largest nodes holding at most ``size`` particles (each particle in exactly one),
+    in tree order (by their first particle)."""
+    out = np.empty(start.shape[0], np.int64)
+    n = 0
+    stack = np.empty(256, np.int64)
+    sp = 1
+    stack[0] = 0
+    while sp > 0:
+        sp -= 1
+        node = stack[sp]
+        if end[node] - start[node] <= size or left[node] < 0:
+            out[n] = node
+            n += 1
+            continue
+        stack[sp] = right[node]
+        stack[sp + 1] = left[node]
+        sp += 2
+    return out[:n]
 
 
 @nb.njit(cache=True)
