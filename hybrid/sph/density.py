@@ -132,9 +132,8 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                 continue
             cand, nc = gather(leaf, reach, False, dummy, left, right, lo, hi, box, cand, stack)
             # room for every candidate of the leaf, so that no particle's loop below has to
-            # grow (reassign) the buffers: an array reassigned inside a loop makes numba
-            # carry its reference count through the loop, and the distance tests ran ~2x
-            # slower for it
+            # grow (reassign) the buffers: with the reassignment inside those loops (almost
+            # never taken) the distance tests ran ~2x slower (measured, docs/performance.md)
             n_cand = 0
             for q in range(nc):
                 n_cand += end[cand[q]] - start[cand[q]]

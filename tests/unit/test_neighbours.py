@@ -56,6 +56,26 @@ def test_tree_leaves_partition_particles():
         assert np.all(p >= t.lo[node] - 1e-15) and np.all(p <= t.hi[node] + 1e-15)
 
 
+def test_gravity_groups_partition_particles():
+    # the walk groups: the largest nodes of <= GROUP particles, every particle in one
+    from hybrid.sph.tree import GROUP
+
+    rng = np.random.default_rng(0)
+    t = build_tree(_star_like(5000, rng))
+    g = t.groups
+    size = t.end[g] - t.start[g]
+    assert size.sum() == 5000 and np.all(size <= GROUP)
+    assert np.array_equal(np.sort(t.start[g]), t.start[g])  # in tree order
+    cover = np.zeros(5000, int)
+    for node in g:
+        cover[t.start[node]:t.end[node]] += 1
+    assert np.all(cover == 1)
+    # largest: a group's parent holds more than GROUP
+    parent = {int(c): p for p in np.flatnonzero(t.left >= 0) for c in (t.left[p], t.right[p])}
+    assert all(t.end[parent[n]] - t.start[parent[n]] > GROUP for n in g if n in parent)
+    assert 1.5 < 5000 / len(g) / (5000 / len(t.leaves)) < 2.5  # about twice a leaf
+
+
 def test_refitted_tree_finds_the_same_neighbours():
     from hybrid.sph.tree import refit_tree
 
