@@ -209,10 +209,11 @@ class Simulation:
         gas.acc_fast, gas.du_fast and take substeps d_sub with the coupling: the shortest
         limit, with the proximity limits x bh.substep_factor. k (at most
         bh.subcycle_fraction N) minimises the estimated work per unit time,
-        N / d_(k) + _FAST_COST k / d_sub, among the k whose step is at least twice the
-        shortest limit (k = 0 otherwise: one global step of the shortest limit). Without
-        bh.subcycle or point masses the step is the shortest limit and nothing is fast, and a
-        star far from any point mass runs exactly as with one global step."""
+        N / d_(k) + _FAST_COST k / d_sub, against N / d_sub for k = 0 (one global step of
+        d_sub: the gas deep in a well keeps the substeps' limit), among the k whose step is
+        at least twice d_sub. Without bh.subcycle or point masses the step is the shortest
+        limit and nothing is fast, and a star far from any point mass (no proximity limit
+        among the shortest) runs exactly as with one global step."""
         gas, st = self.state.gas, self.state
         d = (self.hydro.particle_timesteps(gas) if self.coupling is None else
              self.hydro.particle_timesteps(gas, gas.acc + gas.acc_pm))
@@ -228,19 +229,24 @@ class Simulation:
             np.minimum(d, prox, out=d)
         k_max = int(self.scene.subcycle_fraction * gas.n) if (
             self.coupling is not None and self.scene.subcycle) else 0
-        d_min = float(d.min())
+        d_glob = float(d.min())   # one global step
         k = 0
         if k_max > 0:
+            # with the split on, a global step too gives the gas deep in a well the
+            # substeps' limit (bh.substep_factor): with d.min() that gas stepped 4x longer
+            # whenever no split paid, and the energy drifted (bh.softening = 0.5, t = 30-40,
+            # docs/scenes.md)
+            d_glob = d_sub
             # the k_max + 1 shortest limits, sorted; leaving out the k shortest makes the
-            # step part[k] and costs k fast particles' pair sums on substeps of part[0]
+            # step part[k] and costs k fast particles' pair sums on substeps of d_sub
             part = np.sort(np.partition(d, k_max)[:k_max + 1])
             ks = np.arange(k_max + 1)
             rate = gas.n / part + _FAST_COST * ks / d_sub   # work per unit time
-            rate[part < 2.0 * part[0]] = np.inf   # not worth it below a doubled step
-            rate[0] = gas.n / part[0]
+            rate[part < 2.0 * d_glob] = np.inf   # not worth it below a doubled step
+            rate[0] = gas.n / d_glob
             k = int(np.argmin(rate))
         if k == 0:
-            st.dt_next = st.dt_sub_next = d_min
+            st.dt_next = st.dt_sub_next = d_glob
             gas.fast[:] = False
         else:
             st.dt_next, st.dt_sub_next = float(part[k]), d_sub

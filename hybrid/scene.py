@@ -114,10 +114,11 @@ class BHParams:
                                   "whose hydro pairs also take the substeps (the particles "
                                   "with the shortest steps, near the point masses)", lo=0.0,
                                   hi=1.0)
-    substep_factor: float = _p(0.25, "with the substeps, their proximity limits are those "
-                               "of the step times this (gas orbiting deep in a point mass's "
-                               "softening drifts in energy steeply with its step, the rest "
-                               "of the gas does not pay for it)", lo=0.0, lo_open=True,
+    substep_factor: float = _p(0.25, "with bh.subcycle, the proximity limits of the "
+                               "substeps (and of a global step when no split pays) are "
+                               "those of the step times this (gas orbiting deep in a point "
+                               "mass's softening drifts in energy steeply with its step, the "
+                               "rest of the gas does not pay for it)", lo=0.0, lo_open=True,
                                hi=1.0)
 
 

@@ -106,9 +106,9 @@ def test_substeps_cut_the_cost_of_gas_deep_in_the_bh_well(scenes_dir):
     assert np.max(on.diagnostics["n_sub"]) > 4
     assert np.all(off.diagnostics["n_sub"] == 1)
     assert on.state.steps < off.state.steps / 3, (on.state.steps, off.state.steps)
-    # measured: 179 vs 1396 steps, |dE/E| 3.4e-4 vs 7.2e-4 (before the near-field
-    # self-gravity and the finer substeps (bh.substep_factor) came onto the substeps:
-    # 153 steps, 1.5e-3)
+    # measured: 175 vs 1394 steps, |dE/E| 3.8e-4 vs 5.9e-4 (ninth session; 179 vs 1396,
+    # 3.4e-4 vs 7.2e-4 before the gravity walk groups and the global step's substep limit;
+    # before the near-field self-gravity and bh.substep_factor: 153 steps, 1.5e-3)
     assert de_on < de_off, (de_on, de_off)
     # the same physics: the BH ends where it ends with one global step
     x_on, x_off = on.point_mass_state()["positions"][0], off.point_mass_state()["positions"][0]
