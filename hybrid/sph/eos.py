@@ -107,8 +107,13 @@ def u_on_adiabat(rho, s, mu, k_over_mh, a_rad, u):
     """u(rho, s) of gas + radiation: solve entropy_gas_radiation(rho, T) = s for T (Newton in
     ln T; ds/dlnT = 3/(2 mu) + 4 a T^3 / (rho k/m_H) > 0), then u of eq. 1.9. Writes u."""
     for i in nb.prange(rho.shape[0]):
-        # ideal-gas guess, then Newton on ln T
+        # the lower of the gas-only and radiation-only solutions, then Newton on ln T (s is
+        # convex in ln T, so Newton from above is monotone). The gas-only guess overshoots
+        # ln T by 4 (1 - beta) / (1.5 beta): fine for a star like the thesis's (beta ~ 0.9),
+        # but at beta = 0.01 it is e^264 too hot and the entropy overflows
         lnt = (s[i] * mu[i] + math.log(rho[i])) / 1.5
+        if s[i] > 0.0:
+            lnt = min(lnt, math.log(3.0 * rho[i] * k_over_mh * s[i] / (4.0 * a_rad)) / 3.0)
         for _ in range(100):
             t = math.exp(lnt)
             f = entropy_gas_radiation(rho[i], t, mu[i], k_over_mh, a_rad) - s[i]
