@@ -46,13 +46,22 @@ def test_tidal_helpers():
     assert np.allclose(periastron_speed(np.array([1.0, 4.0]), 1.0, 2.0), [2.0, 1.0])
 
 
-@pytest.mark.parametrize("e", [0.5, 1.0, 1.0 + 1e-13, 2.0])
-def test_time_to_periastron_is_continuous_across_parabola(e):
-    t = time_to_periastron(10.0, 3.9, e, 23.0)
+@pytest.mark.parametrize("e", [0.5, 2.0])
+def test_time_to_periastron_is_positive(e):
+    assert time_to_periastron(10.0, 3.9, e, 23.0) > 0
+
+
+def test_time_to_periastron_is_continuous_across_parabola():
+    """The ellipse and hyperbola formulas at e = 1 -+ 1e-6 meet Barker's parabola (each
+    branch its own formula; measured 6.66e-7 relative either side, the physical change of
+    t with e, d ln t / d e ~ -0.67) and order the three orbits (a more eccentric orbit
+    reaches periastron sooner from the same separation)."""
     t_par = time_to_periastron(10.0, 3.9, 1.0, 23.0)
-    assert t > 0
-    if abs(e - 1) < 1e-9:
-        assert t == pytest.approx(t_par, rel=1e-9)
+    t_ell = time_to_periastron(10.0, 3.9, 1.0 - 1e-6, 23.0)
+    t_hyp = time_to_periastron(10.0, 3.9, 1.0 + 1e-6, 23.0)
+    assert t_ell > t_par > t_hyp
+    assert abs(t_ell / t_par - 1) < 2e-6
+    assert abs(t_hyp / t_par - 1) < 2e-6
 
 
 @pytest.mark.parametrize("orbit", [{"eccentricity": 1.0}, {"eccentricity": 2.0},

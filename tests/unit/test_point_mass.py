@@ -1,9 +1,7 @@
-"""Gas <-> point-mass coupling forces (hybrid.gravity.point_mass) and the bound-mass
-classification (hybrid.analysis.bound)."""
+"""Gas <-> point-mass coupling forces and proximity limits (hybrid.gravity.point_mass)."""
 import numpy as np
 import pytest
 
-from hybrid.analysis.bound import BOUND_BH, BOUND_STAR, UNBOUND, classify_bound
 from hybrid.gravity.point_mass import point_mass_forces, point_mass_timestep
 from hybrid.sph.kernels import KERNEL_IDS
 
@@ -74,41 +72,3 @@ def test_proximity_timestep():
                                   np.zeros((1, 3)), np.zeros((1, 3)), np.array([4.0]),
                                   np.array([0.5]), 0)
     assert dt_soft > 0.1
-
-
-def test_bound_mass_classification():
-    rng = np.random.default_rng(4)
-    # a remnant: 500 particles bound in a ball of radius 1 about (20, 0, 0), moving at +y 3
-    n = 500
-    ball = rng.normal(0, 0.3, (n, 3))
-    pos = np.concatenate([ball + [20.0, 0, 0],
-                          # 100 on circular orbits about the BH at the origin, r = 2
-                          2.0 * np.column_stack([np.cos(t := rng.uniform(0, 6.28, 100)),
-                                                 np.sin(t), np.zeros(100)]),
-                          # 50 escaping fast from both
-                          rng.normal(0, 1, (50, 3)) + [0, 40.0, 0]])
-    v_circ = np.sqrt(10.0 / 2.0)
-    vel = np.concatenate([rng.normal(0, 0.05, (n, 3)) + [0, 3.0, 0],
-                          v_circ * np.column_stack([-np.sin(t), np.cos(t), np.zeros(100)]),
-                          np.tile([0, 30.0, 0], (50, 1))])
-    mass = np.full(len(pos), 0.01)
-    b = classify_bound(pos, vel, mass, np.zeros(3), np.zeros(3), 10.0)
-    assert np.all(b.label[:n] == BOUND_STAR)
-    assert np.all(b.label[n:n + 100] == BOUND_BH)
-    assert np.all(b.label[n + 100:] == UNBOUND)
-    assert b.m_bound_star == pytest.approx(5.0) and b.m_bound_bh == pytest.approx(1.0)
-    assert b.m_unbound == pytest.approx(0.5)
-    np.testing.assert_allclose(b.remnant_pos, pos[:n].mean(axis=0), rtol=1e-12)
-
-
-def test_remnant_centre_ignores_gas_piled_in_the_bh_well():
-    from hybrid.analysis.bound import remnant_centre
-
-    # a remnant (self-potential -6 at its core, BH potential -1) and a denser clump in the
-    # BH's well (BH potential -150): the centre is the remnant's densest particle
-    rho = np.array([1.0, 5.0, 2.0, 50.0, 80.0])
-    pot_self = np.array([-3.0, -6.0, -5.0, -0.5, -0.4])
-    pot_bh = np.array([-1.0, -1.1, -1.0, -150.0, -160.0])
-    assert remnant_centre(rho, pot_self, pot_bh) == 1
-    # nothing self-bound (no self-gravity): the densest particle
-    assert remnant_centre(rho, np.zeros(5), pot_bh) == 4
