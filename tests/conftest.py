@@ -1,4 +1,5 @@
-"""Shared fixtures: paths to the shipped scenes and the shared reference data."""
+"""Shared fixtures: paths to the shipped scenes and the shared reference data, and the test
+session's own relaxed-star cache."""
 import os
 from pathlib import Path
 
@@ -6,10 +7,30 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = ROOT / "data" / "scenes"
-# The thesis's TWIN stellar model lives outside the repository (never committed).
-# HYBRID_REFERENCE points elsewhere (a clone outside the project tree).
+# The thesis's TWIN stellar model lives outside the repository (never committed), in
+# ../shared/reference beside the project (CI lays a copy of shared/ beside its clone);
+# HYBRID_REFERENCE points elsewhere.
 REFERENCE = Path(os.environ.get("HYBRID_REFERENCE", ROOT.parent / "shared" / "reference"))
 TWIN_PROFILE = REFERENCE / "m_8_t_5.7.last1.muse_s2mm"
+
+
+def _under_ci() -> bool:
+    return os.environ.get("CI", "").lower() in ("1", "true", "yes")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def session_star_cache(tmp_path_factory):
+    """Relaxed stars of this test session only: each distinct star is relaxed once per
+    session, so a change to the relaxation or the hydro is tested on stars it made, never
+    answered from a warm ~/.cache/hybrid. Subprocesses of the tests inherit it."""
+    old = os.environ.get("HYBRID_CACHE")
+    path = tmp_path_factory.mktemp("hybrid-cache")
+    os.environ["HYBRID_CACHE"] = str(path)
+    yield path
+    if old is None:
+        os.environ.pop("HYBRID_CACHE", None)
+    else:
+        os.environ["HYBRID_CACHE"] = old
 
 
 @pytest.fixture
@@ -20,5 +41,9 @@ def scenes_dir() -> Path:
 @pytest.fixture
 def twin_profile() -> Path:
     if not TWIN_PROFILE.is_file():
-        pytest.skip(f"TWIN reference profile not found at {TWIN_PROFILE} (shared/reference)")
+        msg = (f"TWIN reference profile not found at {TWIN_PROFILE} (../shared/reference "
+               "beside the project, or HYBRID_REFERENCE)")
+        if _under_ci():
+            pytest.fail(msg + ": under CI the thesis's star must be tested, not skipped")
+        pytest.skip(msg)
     return TWIN_PROFILE

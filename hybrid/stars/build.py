@@ -3,9 +3,11 @@ internal energy and mu from the profile -> relaxation (cached on disk).
 
 Relaxed stars are cached under ``$HYBRID_CACHE`` (default ``~/.cache/hybrid``)/stars, keyed by
 a hash of everything that defines them: the profile data, mass, radius, N, kernel,
-n_neighbours, hfloor/hceiling, EOS, gravity settings, relaxation settings and
-RELAX_VERSION (bumped whenever the relaxation changes). A scene therefore never relaxes the
-same star twice, and a changed setting never reuses a stale star.
+n_neighbours, hfloor/hceiling, EOS, gravity settings, relaxation settings, and the source of
+every module of hybrid that this one reaches through its imports (hybrid.imports), so a
+change to the placement, hydro, gravity or relaxation code relaxes the star again. A scene
+therefore never relaxes the same star twice, and neither a changed setting nor changed
+code reuses a stale star.
 """
 from __future__ import annotations
 
@@ -25,9 +27,14 @@ from hybrid.state import GasState
 from hybrid.stars.placement import hcp_ball, stretch_map
 from hybrid.stars.profiles import load_profile
 
-__all__ = ["build_star", "Adiabat", "cache_dir", "RELAX_VERSION"]
+__all__ = ["build_star", "Adiabat", "cache_dir", "code_digest"]
 
-RELAX_VERSION = 2  # 2: density Newton tolerance 1e-6
+
+def code_digest() -> str:
+    """sha256 of the source of every hybrid module a star's build and relaxation reach."""
+    from hybrid.imports import source_digest
+
+    return source_digest([__name__])
 
 
 def cache_dir() -> Path:
@@ -80,7 +87,7 @@ def _key(scene, profile) -> str:
         "gravity": _asdict(scene.gravity or GravityParams()),
         "relax": [st.relax_time_tdyn, st.relax_tolerance, st.relax_damping_tdyn,
                   st.relax_courant],
-        "units": scene.units.constants, "version": RELAX_VERSION,
+        "units": scene.units.constants, "code": code_digest(),
     }
     blob = json.dumps(parts, sort_keys=True, default=str).encode()
     return hashlib.sha256(blob).hexdigest()[:20]

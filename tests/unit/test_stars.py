@@ -117,3 +117,39 @@ def test_core_that_does_not_fit_names_the_key():
     with pytest.raises(SceneError) as err:
         core_envelope(prof, 1.0, 1.0, 0)  # kernel 2 Rsun wider than the rebuilt centre
     assert err.value.key == "star.core_softening"
+
+
+def test_star_cache_key_follows_the_code(tmp_path):
+    """The relaxed-star cache key covers the source of every module the build reaches: an
+    edit to the hydro forces changes it, an edit to the command line does not."""
+    import shutil
+
+    from hybrid.imports import PACKAGE_DIR, dependencies, source_digest
+
+    reached = dependencies(["hybrid.stars.build"])
+    for m in ("hybrid.sph.forces", "hybrid.sph.density", "hybrid.sph.eos",
+              "hybrid.stars.placement", "hybrid.stars.profiles"):
+        assert m in reached, m
+    assert "hybrid.cli" not in reached
+    copy = tmp_path / "hybrid"
+    shutil.copytree(PACKAGE_DIR, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    before = source_digest(["hybrid.stars.build"], copy)
+    assert before == source_digest(["hybrid.stars.build"])
+    with open(copy / "cli.py", "a") as f:
+        f.write("\n# an edit that cannot change a star\n")
+    assert source_digest(["hybrid.stars.build"], copy) == before
+    with open(copy / "sph" / "forces.py", "a") as f:
+        f.write("\n# an edit to the hydro\n")
+    assert source_digest(["hybrid.stars.build"], copy) != before
+
+
+def test_star_cache_key_includes_the_code(monkeypatch, scenes_dir):
+    import hybrid.stars.build as build
+    from hybrid.scene import Scene
+    from hybrid.stars.profiles import polytrope_profile
+
+    scene = Scene.from_toml(scenes_dir / "star.toml")
+    prof = polytrope_profile(3.0, 8.0, 3.821)
+    key = build._key(scene, prof)
+    monkeypatch.setattr(build, "code_digest", lambda: "edited")
+    assert build._key(scene, prof) != key

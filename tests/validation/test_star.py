@@ -1,8 +1,8 @@
 """A relaxed SPH star sits still: evolved in isolation for 10 dynamical times, the radii
 enclosing 50% and 90% of the mass change by <= 2% and the total energy by <= 1e-3.
 
-Run at N = 1000 to keep the suite short (the relaxed star is cached in a temporary
-directory). The issue's N = 1e4 figures, including the density error against the profile,
+Run at N = 1000 to keep the suite short (the relaxed star is cached in the test session's
+own cache, tests/conftest.py). The issue's N = 1e4 figures, including the density error against the profile,
 come from benchmarks/star_relax.py (docs/performance.md).
 """
 import math
@@ -22,9 +22,7 @@ def _mass_radii(gas, fractions):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("source", ["polytrope", "twin", "core"])
-def test_relaxed_star_stays_in_equilibrium(scenes_dir, tmp_path, monkeypatch, source,
-                                           request):
-    monkeypatch.setenv("HYBRID_CACHE", str(tmp_path))
+def test_relaxed_star_stays_in_equilibrium(scenes_dir, source, request):
     t_dyn = math.sqrt(3.821**3 / 8.0)
     sets = ["star.n_particles=1000", f"run.t_end={10 * t_dyn}",
             f"output.diagnostics_dt={t_dyn}"]
