@@ -67,9 +67,11 @@ def test_placement_reaches_the_surface(source, request):
     assert np.allclose(ball.mean(axis=0), 0.0, atol=1e-12)
     pos = stretch_map(ball, prof)
     r = np.sort(np.linalg.norm(pos, axis=1))
-    for f in (0.5, 0.9, 0.99):
-        # the radius enclosing a fraction f of the (equal-mass) particles
-        assert r[int(f * n) - 1] == pytest.approx(prof.radius_enclosing(f), rel=0.05), f
+    # the radius enclosing a fraction f of the (equal-mass) particles against the profile's;
+    # measured 2026-12-16 at 093a9b7 (polytrope / TWIN): 3.6e-4 / 3.2e-4 at f = 0.5,
+    # 2.4e-3 / 2.3e-3 at 0.9, 1.35e-2 / 1.40e-2 at 0.99 (the lattice's last shell)
+    for f, tol in ((0.5, 1e-3), (0.9, 6e-3), (0.99, 3e-2)):
+        assert r[int(f * n) - 1] == pytest.approx(prof.radius_enclosing(f), rel=tol), f
 
 
 def test_adiabat_reproduces_the_profile_pressure_with_radiation():

@@ -4,14 +4,16 @@ A BH passes a gas sphere (N = 500 SPH star, direct-summation self-gravity so the
 smooth functions of the positions) on a hyperbolic orbit, periastron 5 Rsun, for 3 t_unit.
 The step is set by sph.courant (every limit scales with it). With runs at C, C/2 and C/4, the
 differences of the BH's final position, |x(C) - x(C/2)| / |x(C/2) - x(C/4)|, estimate 2^p for
-an error ~ dt^p (Richardson), with no reference run needed.
+an error ~ dt^p (Richardson), with no reference run needed. The split is on in all three
+runs (up to 18 fast particles and 2-3 coupling substeps a step, measured), so this is the
+order of the r-RESPA scheme, not only of the plain Bridge.
 """
 import numpy as np
 import pytest
 
 import hybrid
 
-BASE = ["star.n_particles=500", "output.diagnostics_dt=10", "output.snapshot_dt=1000",
+BASE = ["star.n_particles=500", "output.diagnostics_dt=0.05", "output.snapshot_dt=1000",
         "output.checkpoint_dt=1000", "orbit.periastron=5.0", "orbit.eccentricity=1.5",
         "orbit.separation=7.0", "run.t_end=3.0", "gravity.method=direct"]
 
@@ -23,8 +25,10 @@ def test_bridge_is_second_order(scenes_dir):
         scene = hybrid.Scene.from_toml(scenes_dir / "thesis.toml", BASE + [f"sph.courant={c}"])
         sim = hybrid.Simulation(scene).run()
         x[c] = sim.point_mass_state()["positions"][0]
+        d = sim.diagnostics
+        assert d["n_sub"].max() > 1 and d["n_fast"].max() > 0, f"no split at C = {c}"
     d1 = np.linalg.norm(x[0.2] - x[0.1])
     d2 = np.linalg.norm(x[0.1] - x[0.05])
     slope = np.log2(d1 / d2)
-    # measured 2.03 (and 2.07 one halving further)
+    # measured 2026-12-16 at 093a9b7: 1.98
     assert abs(slope - 2.0) < 0.3, f"order {slope:.2f}"

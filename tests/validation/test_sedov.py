@@ -1,14 +1,15 @@
 """Sedov-Taylor blast against the similarity solution (hybrid.analytic.sedov) at t = 0.1.
 
 Run at 36^3 = 46656 particles (the scene's default is 46^3 ~ 1e5) to keep the suite short.
-Measured here: density peak at 0.4475 vs 0.4585 (-2.4%), energy -5.2e-4, momentum 5e-16
-(46^3: -0.8%, -9.9e-4 at courant 0.3; 40^3: -1.3%, -5.3e-4).
+Measured 2026-12-16 at 093a9b7: density peak at 0.4475 vs the shock's 0.4585 (-2.4%); the
+radial density profile's L1 error against the similarity solution 0.108 (bins of 0.005 out
+to r = 0.5; the SPH shock peaks at 2.46 where the exact one jumps to 4); energy -5.2e-4.
 """
 import numpy as np
 import pytest
 
 import hybrid
-from hybrid.analytic.sedov import sedov_radius
+from hybrid.analytic.sedov import sedov_profile, sedov_radius
 
 
 @pytest.mark.slow
@@ -24,9 +25,13 @@ def test_sedov_blast(scenes_dir):
     sums = np.bincount(k[inside], weights=gas.rho[inside], minlength=len(edges) - 1)
     counts = np.bincount(k[inside], minlength=len(edges) - 1)
     profile = np.where(counts > 0, sums / np.maximum(counts, 1), 0.0)
-    r_peak = 0.5 * (edges[:-1] + edges[1:])[np.argmax(profile)]
+    centres = 0.5 * (edges[:-1] + edges[1:])
+    r_peak = centres[np.argmax(profile)]
     r_exact = sedov_radius(sim.t, 1.0, 1.0, 5 / 3)
     assert abs(r_peak / r_exact - 1) <= 0.03, f"peak at {r_peak:.4f}, exact {r_exact:.4f}"
+    rho_exact, _, _ = sedov_profile(centres, sim.t, 1.0, 1.0, 5 / 3)
+    l1 = np.mean(np.abs(profile - rho_exact))
+    assert l1 < 0.22, f"L1 density error {l1:.4f}"
     e = d["e_tot"]
     assert abs(e[-1] / e[0] - 1) < 1e-3, "total energy"
     p_scale = np.sum(gas.mass * np.linalg.norm(gas.vel, axis=1))

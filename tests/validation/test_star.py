@@ -1,9 +1,19 @@
-"""A relaxed SPH star sits still: evolved in isolation for 10 dynamical times, the radii
-enclosing 50% and 90% of the mass change by <= 2% and the total energy by <= 1e-3.
+"""A relaxed SPH star is the profile's star and sits still: the radii enclosing 50% and 90%
+of its gas mass are the profile's (within what N = 1000 resolves), and evolved in isolation
+for 10 dynamical times they and the total energy hardly change.
 
 Run at N = 1000 to keep the suite short (the relaxed star is cached in the test session's
-own cache, tests/conftest.py). The issue's N = 1e4 figures, including the density error against the profile,
-come from benchmarks/star_relax.py (docs/performance.md).
+own cache, tests/conftest.py). Figures at N = 1e4, including the density error against
+the profile, come from benchmarks/star_relax.py (docs/performance.md).
+
+Measured 2026-12-16 at 093a9b7 (N = 1000; relaxed radii against the profile's, their
+change over 10 t_dyn, max |dE/E|), each bound below 2-3x its figure:
+
+    polytrope  r50, r90 +3.3%, +3.7%   change +0.78%, +0.17%   |dE/E| 2.8e-5
+    twin       r50, r90 +4.5%, +3.5%   change +0.42%, +0.56%   |dE/E| 5.3e-5
+    core       r50, r90 +2.8%, +2.7%   change +0.81%, +1.41%   |dE/E| 1.1e-5
+
+(the relaxed star is wider than the profile: the SPH kernel smooths its surface over 2h).
 """
 import math
 
@@ -18,6 +28,11 @@ def _mass_radii(gas, fractions):
     o = np.argsort(r)
     cm = np.cumsum(gas.mass[o]) / gas.mass.sum()
     return np.array([r[o][np.searchsorted(cm, f)] for f in fractions])
+
+
+# source -> (relaxed radii above the profile's by at most, change over 10 t_dyn, |dE/E|)
+BOUNDS = {"polytrope": (0.075, 0.02, 7e-5), "twin": (0.09, 0.015, 1.5e-4),
+          "core": (0.06, 0.02, 3e-5)}
 
 
 @pytest.mark.slow
@@ -38,14 +53,20 @@ def test_relaxed_star_stays_in_equilibrium(scenes_dir, source, request):
     sim = hybrid.Simulation(scene)
     info = sim.star_info
     assert info["converged"], f"relaxation stopped at E_kin/|E_pot| = {info['ekin_over_epot']}"
+    wider, moved, energy = BOUNDS[source]
     before = _mass_radii(sim.gas, (0.5, 0.9))
+    # the profile's radii of the same fractions of its gas mass (with a core, of the
+    # envelope rebuilt around it)
+    profile = sim.setup["profile"].radius_enclosing(np.array([0.5, 0.9]))
+    rel = before / profile - 1
+    assert np.all((rel > 0) & (rel < wider)), f"relaxed radii {before} against {profile}"
     sim.run()
     after = _mass_radii(sim.gas, (0.5, 0.9))
     d = sim.diagnostics
     change = np.abs(after / before - 1)
-    assert np.all(change <= 0.02), f"radii enclosing 50%, 90% of the mass changed by {change}"
+    assert np.all(change <= moved), f"radii enclosing 50%, 90% of the mass changed by {change}"
     e = d["e_tot"]
-    assert np.max(np.abs(e / e[0] - 1)) < 1e-3, "total energy"
+    assert np.max(np.abs(e / e[0] - 1)) < energy, "total energy"
     assert np.all(np.isfinite(sim.gas.u)) and np.all(sim.gas.u > 0)
     if source == "core":
         pm = sim.point_mass_state()
