@@ -20,7 +20,7 @@ import numpy as np
 from hybrid.gravity.direct import direct_gravity
 from hybrid.gravity.tree import tree_gravity
 from hybrid.sph.density import compute_density
-from hybrid.sph.kernels import KERNEL_IDS
+from hybrid.kernels import KERNEL_IDS
 from hybrid.stars.placement import hcp_ball, stretch_map
 from hybrid.stars.profiles import polytrope_profile
 

@@ -19,8 +19,8 @@ import numpy as np
 import hybrid
 from hybrid.sph.density import compute_density
 from hybrid.sph.forces import hydro_forces
-from hybrid.sph.neighbours import neighbour_lists
-from hybrid.sph.tree import build_tree
+from hybrid.tree import neighbour_lists
+from hybrid.tree import build_tree
 
 SCENES = Path(__file__).resolve().parent.parent / "data" / "scenes"
 

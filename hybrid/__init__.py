@@ -8,12 +8,14 @@ Public API::
     sim = hybrid.Simulation(scene)          # or hybrid.run(scene, out="runs/x")
     sim.run()
     sim.diagnostics["sep_core"]
+    hybrid.build_stages(scene)              # the physics a scene runs, in step order
 """
 from hybrid.scene import Scene, SceneError, load_scene
 from hybrid.driver import Simulation, run
 from hybrid.io.snapshot import read_snapshot as load_snapshot
+from hybrid.pipeline import build_stages
 from hybrid.units import get_units
 
 __version__ = "0.1.0"
-__all__ = ["Scene", "SceneError", "Simulation", "run", "load_scene", "load_snapshot",
-           "get_units", "__version__"]
+__all__ = ["Scene", "SceneError", "Simulation", "run", "build_stages", "load_scene",
+           "load_snapshot", "get_units", "__version__"]

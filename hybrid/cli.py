@@ -123,10 +123,23 @@ class _Progress:
 
 
 def _info(scene) -> int:
+    from hybrid.bridge import Bridge
+    from hybrid.pipeline import build_stages
+    from hybrid.scene import SceneError
+
+    try:
+        stages = build_stages(scene)
+    except SceneError as exc:
+        return _fail(str(exc))
     print(scene.to_toml())
-    print("# active stages (driver slot: stage - reference)")
-    for s in scene.stages():
-        print(f"#   {s.slot:13s} {s.name:24s} {s.reference}")
+    print("# stages, in step order (level  name: what; references)")
+    for s in stages:
+        print(f"#   {s.level:5s}  {s.name}: {s.describe()}")
+        for ref in s.references():
+            print(f"#          {ref}")
+    if stages.hydro is not None:
+        bridge = Bridge(scene.timestep, stages.hydro, stages.gravity, stages.coupling)
+        print(f"#   step   {bridge.describe()}")
     return 0
 
 

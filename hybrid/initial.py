@@ -1,7 +1,8 @@
 """Initial conditions: from a resolved scene to gas arrays and point masses.
 
-``initial.kind`` picks the set-up: "encounter" (BH + star on the orbit of [orbit]), "star"
-(an isolated star), and the test boxes of the SPH validation suite ("sod", "sedov", "evrard").
+``initial.kind`` picks the set-up (hybrid.scene.INITIAL_KINDS lists them): "encounter" (BH +
+star on the orbit of [orbit]), "star" (an isolated star), and the test boxes of the SPH
+validation suite ("sod", "sedov", "evrard", "wave").
 Each builder returns ``(gas, point_masses, box[, info])``: a :class:`hybrid.state.GasState`
 or None, a dict of point-mass arrays (``masses, positions, velocities, kinds, softenings``) or
 None, the periodic box (3,) (0 along open axes), and optionally a dict about the set-up (the
@@ -13,7 +14,7 @@ import numpy as np
 
 from hybrid.orbit import TwoBodyOrbit
 from hybrid.state import GasState
-from hybrid.scene import EOSParams, Scene, SceneError
+from hybrid.scene import INITIAL_KINDS, EOSParams, Scene, SceneError
 from hybrid.stars.placement import hcp_block
 
 __all__ = ["build_initial"]
@@ -28,10 +29,7 @@ def _points(masses, pos, vel, kinds, soft):
 def build_initial(scene: Scene):
     """Gas state and point masses at t = 0 for a scene."""
     kind = scene.initial.kind
-    builder = _BUILDERS.get(kind)
-    if builder is None:
-        raise SceneError("initial.kind", f"set-up {kind!r} is not available in this version")
-    out = builder(scene)
+    out = _BUILDERS[kind](scene)
     return out if len(out) == 4 else (*out, {})
 
 
@@ -132,7 +130,7 @@ def _sedov(scene: Scene):
     applies, and the initial Courant step is set by the hot spot, not the background).
     """
     from hybrid.sph.density import h_from_density
-    from hybrid.sph.kernels import KERNEL_IDS, kernel_w_np
+    from hybrid.kernels import KERNEL_IDS, kernel_w_np
 
     res = scene.initial.resolution
     gamma = (scene.eos or EOSParams()).gamma
@@ -191,3 +189,4 @@ def _evrard(scene: Scene):
 
 _BUILDERS = {"encounter": _encounter, "sod": _sod, "wave": _wave, "sedov": _sedov, "star": _star,
              "evrard": _evrard}
+assert set(_BUILDERS) == set(INITIAL_KINDS), "every initial.kind needs a builder"

@@ -16,17 +16,13 @@ import pickle
 import numpy as np
 import rebound
 
-__all__ = ["PointMasses", "REBOUND_VERSION", "rebound_citation"]
+from hybrid.stage import Stage
+
+__all__ = ["PointMasses", "IAS15", "REBOUND_VERSION"]
 
 REBOUND_VERSION = rebound.__version__
 
 KINDS = ("bh", "star", "core", "companion")
-
-
-def rebound_citation() -> str:
-    """References for what the point-mass integration uses."""
-    return ("REBOUND: Rein & Liu 2012, A&A 537, A128; IAS15: Rein & Spiegel 2015, "
-            "MNRAS 446, 1424")
 
 
 class PointMasses:
@@ -101,9 +97,6 @@ class PointMasses:
     def set_velocities(self, v: np.ndarray) -> None:
         self._sim.set_serialized_particle_data(vxvyvz=np.ascontiguousarray(v, np.float64))
 
-    def set_masses(self, m: np.ndarray) -> None:
-        self._sim.set_serialized_particle_data(m=np.ascontiguousarray(m, np.float64))
-
     # -- evolution ---------------------------------------------------------------------------
     def integrate(self, t: float) -> None:
         """Advance to exactly time t with IAS15 (a lone point mass: the exact straight line,
@@ -134,9 +127,6 @@ class PointMasses:
         v = self.velocities()
         return float(0.5 * np.sum(self.masses() * np.einsum("ij,ij->i", v, v)))
 
-    def momentum(self) -> np.ndarray:
-        return (self.masses()[:, None] * self.velocities()).sum(axis=0)
-
     # -- checkpoints ---------------------------------------------------------------------------
     def to_bytes(self) -> bytes:
         """The complete REBOUND state (including IAS15's internals) for an exact restart."""
@@ -144,7 +134,34 @@ class PointMasses:
 
     @classmethod
     def from_bytes(cls, blob: bytes) -> "PointMasses":
+        """The point masses of ``to_bytes``, to continue exactly where they were."""
         sim, kinds, soft = pickle.loads(blob)
         obj = cls.__new__(cls)
         obj._sim, obj.kinds, obj.softenings = sim, list(kinds), np.asarray(soft)
         return obj
+
+
+class IAS15(Stage):
+    """The point masses' integrator: REBOUND with IAS15 (the "nbody" level of a step: the
+    Bridge's drift of the point masses, hybrid.bridge). ``start`` makes the PointMasses of a
+    run from its initial arrays."""
+
+    name = "nbody.ias15"
+    level = "nbody"
+
+    def __init__(self, kinds):
+        self.kinds = tuple(kinds)
+
+    def describe(self) -> str:
+        return f"REBOUND IAS15 for {', '.join(self.kinds)}"
+
+    def references(self) -> tuple[str, ...]:
+        return ("Rein & Liu 2012, A&A 537, A128 (REBOUND)",
+                "Rein & Spiegel 2015, MNRAS 446, 1424 (IAS15)")
+
+    @staticmethod
+    def start(pts: dict) -> PointMasses:
+        """PointMasses from the arrays of hybrid.initial (masses, positions, velocities,
+        kinds, softenings)."""
+        return PointMasses(pts["masses"], pts["positions"], pts["velocities"], pts["kinds"],
+                           pts["softenings"])

@@ -1,8 +1,9 @@
 """Scenes: the typed, validated description of one run.
 
 A scene is a set of sections, one dataclass each ([run], [units], [initial], [star], [bh],
-[orbit], [sph], [eos], [gravity], [accretion], [output]); see docs/scenes.md and DESIGN.md
-"Scene keys". A section that is absent switches its physics off. Scenes are loaded from TOML,
+[orbit], [sph], [eos], [gravity], [timestep], [accretion], [output]); see docs/scenes.md and
+DESIGN.md "Scene keys". A section that is absent switches its physics off ([run], [units],
+[initial], [timestep] and [output] are always there, with their defaults). Scenes are loaded from TOML,
 built in Python, overridden by ``section.key=value`` strings (the CLI's ``--set``), and written
 back fully resolved (every key of every present section, defaults filled in), so that a run
 directory's ``scene.toml`` reproduces the run.
@@ -20,16 +21,8 @@ from pathlib import Path
 import tomllib
 from typing import Any, Optional
 
-__all__ = ["Scene", "SceneError", "SECTIONS", "load_scene", "scene_from_dict"]
-
-
-@dataclass(frozen=True)
-class Stage:
-    """One entry of a scene's pipeline: a name, the driver slot it fills, its reference."""
-
-    name: str
-    slot: str
-    reference: str
+__all__ = ["Scene", "SceneError", "SECTIONS", "INITIAL_KINDS", "load_scene",
+           "scene_from_dict"]
 
 
 class SceneError(ValueError):
@@ -66,10 +59,32 @@ class UnitsParams:
     constants: str = _p("iau", "physical constant set", choices=("iau", "starsmasher"))
 
 
+@dataclass(frozen=True)
+class InitialKind:
+    """What a set-up (initial.kind) is, for the checks and the stage list; its builder is
+    in hybrid.initial."""
+
+    star: bool = False          # built from [star] (an SPH star, or a point mass)
+    box: bool = False           # an SPH test box (gas without a star)
+    periodic: bool = False      # a periodic box (no self-gravity there)
+    self_bound: bool = False    # held together by self-gravity (needs it)
+
+
+# Every initial.kind: the one table the scene's checks, its gas and point masses, and the
+# builders of hybrid.initial are keyed by.
+INITIAL_KINDS = {
+    "encounter": InitialKind(star=True),
+    "star": InitialKind(star=True, self_bound=True),
+    "sod": InitialKind(box=True, periodic=True),
+    "sedov": InitialKind(box=True, periodic=True),
+    "evrard": InitialKind(box=True, self_bound=True),
+    "wave": InitialKind(box=True, periodic=True),
+}
+
+
 @dataclass
 class InitialParams:
-    kind: str = _p("encounter", "what to set up",
-                   choices=("encounter", "star", "sod", "sedov", "evrard", "wave"))
+    kind: str = _p("encounter", "what to set up", choices=tuple(INITIAL_KINDS))
     resolution: int = _p(256, "test boxes: particles per unit length (left state for sod)", lo=2)
     n_particles: int = _p(10_000, "evrard: number of particles", lo=2)
     amplitude: float = _p(0.01, "wave: relative density amplitude", lo=0.0, hi=0.5)
@@ -104,22 +119,6 @@ class StarParams:
 class BHParams:
     mass: float = _p(15.0, "black-hole mass", lo=0.0, lo_open=True, unit="Msun")
     softening: float = _p(0.1, "softening length of gas <-> BH gravity", lo=0.0, unit="Rsun")
-    proximity_factor: float = _p(0.25, "the proximity limits on the step (r / v and "
-                                 "sqrt(r / a) to each point mass) are sph.courant times this",
-                                 lo=0.0, lo_open=True, hi=1.0)
-    subcycle: bool = _p(True, "give the gas <-> point-mass forces their own shorter substeps "
-                        "inside the SPH step (r-RESPA, Tuckerman et al. 1992), set by the "
-                        "proximity limits; false: one global step for everything")
-    subcycle_fraction: float = _p(0.05, "with bh.subcycle, the largest fraction of the gas "
-                                  "whose hydro pairs also take the substeps (the particles "
-                                  "with the shortest steps, near the point masses)", lo=0.0,
-                                  hi=1.0)
-    substep_factor: float = _p(0.25, "with bh.subcycle, the proximity limits of the "
-                               "substeps (and of a global step when no split pays) are "
-                               "those of the step times this (gas orbiting deep in a point "
-                               "mass's softening drifts in energy steeply with its step, the "
-                               "rest of the gas does not pay for it)", lo=0.0, lo_open=True,
-                               hi=1.0)
 
 
 @dataclass
@@ -181,6 +180,29 @@ class GravityParams:
 
 
 @dataclass
+class TimestepParams:
+    """The Bridge's step choice and fast/slow split (hybrid.bridge): they act on every point
+    mass (the BH, a point-mass star, a star's core)."""
+
+    proximity_factor: float = _p(0.25, "the proximity limits on the step (r / v and "
+                                 "sqrt(r / a) to each point mass) are sph.courant times this",
+                                 lo=0.0, lo_open=True, hi=1.0)
+    subcycle: bool = _p(True, "give the gas <-> point-mass forces their own shorter substeps "
+                        "inside the SPH step (r-RESPA, Tuckerman et al. 1992), set by the "
+                        "proximity limits; false: one global step for everything")
+    subcycle_fraction: float = _p(0.05, "with timestep.subcycle, the largest fraction of the "
+                                  "gas whose hydro pairs also take the substeps (the "
+                                  "particles with the shortest steps, near the point masses)",
+                                  lo=0.0, hi=1.0)
+    substep_factor: float = _p(0.25, "with timestep.subcycle, the proximity limits of the "
+                               "substeps (and of a global step when no split pays) are "
+                               "those of the step times this (gas orbiting deep in a point "
+                               "mass's softening drifts in energy steeply with its step, the "
+                               "rest of the gas does not pay for it)", lo=0.0, lo_open=True,
+                               hi=1.0)
+
+
+@dataclass
 class AccretionParams:
     model: str = _p("none", "feedback deposition model", choices=("none", "PK", "S", "T", "K"))
     alpha_bondi: float = _p(100.0, "Bondi-Hoyle boost factor alpha (thesis eq. 2.14a)",
@@ -216,11 +238,15 @@ SECTIONS: dict[str, type] = {
     "sph": SPHParams,
     "eos": EOSParams,
     "gravity": GravityParams,
+    "timestep": TimestepParams,
     "accretion": AccretionParams,
     "output": OutputParams,
 }
 # Sections that are always present (defaults when absent from the TOML).
-ALWAYS = ("run", "units", "initial", "output")
+ALWAYS = ("run", "units", "initial", "timestep", "output")
+# Keys that have moved: a scene that still uses the old name is told the new one.
+MOVED = {f"bh.{k}": f"timestep.{k}" for k in ("proximity_factor", "subcycle",
+                                              "subcycle_fraction", "substep_factor")}
 
 
 # --------------------------------------------------------------------------------------------
@@ -288,6 +314,9 @@ def _build_section(name: str, values: dict):
         raise SceneError(name, f"must be a table [{name}], got {values!r}")
     kwargs = {}
     for k, v in values.items():
+        if f"{name}.{k}" in MOVED:
+            raise SceneError(f"{name}.{k}", f"moved to {MOVED[f'{name}.{k}']} (the split acts "
+                             "on every point mass, not only the BH)")
         if k not in known:
             raise SceneError(f"{name}.{k}",
                              f"unknown key (known keys of [{name}]: {', '.join(known)})")
@@ -305,6 +334,7 @@ class Scene:
     run: RunParams = field(default_factory=RunParams)
     units: UnitsParams = field(default_factory=UnitsParams)
     initial: InitialParams = field(default_factory=InitialParams)
+    timestep: TimestepParams = field(default_factory=TimestepParams)
     output: OutputParams = field(default_factory=OutputParams)
     star: Optional[StarParams] = None
     bh: Optional[BHParams] = None
@@ -347,9 +377,13 @@ class Scene:
         return {name: getattr(self, name) for name in SECTIONS if getattr(self, name) is not None}
 
     @property
+    def initial_kind(self) -> InitialKind:
+        return INITIAL_KINDS[self.initial.kind]
+
+    @property
     def has_gas(self) -> bool:
         """True when SPH particles exist (a star that is not a point mass, or a test box)."""
-        if self.initial.kind in ("sod", "sedov", "evrard", "wave"):
+        if self.initial_kind.box:
             return True
         return self.star is not None and not self.star.point_mass
 
@@ -361,124 +395,30 @@ class Scene:
         return p if p.is_absolute() else (self.base_dir / p)
 
     @property
-    def proximity_factor(self) -> float:
-        """Factor on sph.courant for the point-mass proximity step limits (bh.proximity_factor;
-        1 when there is no [bh], e.g. a star with only its core)."""
-        return self.bh.proximity_factor if self.bh is not None else 1.0
-
-    @property
-    def substep_factor(self) -> float:
-        """Factor on the proximity limits for the substeps (bh.substep_factor; 1 without
-        [bh])."""
-        return self.bh.substep_factor if self.bh is not None else 1.0
-
-    @property
-    def subcycle(self) -> bool:
-        """Whether the point-mass coupling runs on its own substeps (bh.subcycle; on when there
-        is no [bh], e.g. a star with only its core)."""
-        return (self.bh or BHParams()).subcycle
-
-    @property
-    def subcycle_fraction(self) -> float:
-        """bh.subcycle_fraction (its default when there is no [bh])."""
-        return (self.bh or BHParams()).subcycle_fraction
-
-    @property
     def point_mass_kinds(self) -> tuple[str, ...]:
         """Kinds of REBOUND point masses the scene creates, in creation order."""
         kinds = []
         if self.bh is not None:
             kinds.append("bh")
-        if self.star is not None and self.initial.kind in ("encounter", "star"):
+        if self.star is not None and self.initial_kind.star:
             if self.star.point_mass:
                 kinds.append("star")
             elif self.star.core_mass > 0:
                 kinds.append("core")
         return tuple(kinds)
 
-    def stages(self) -> tuple["Stage", ...]:
-        """The ordered stage list this scene switches on (built once, then cached).
-
-        A stage that is off is absent: no tree without self-gravity, no BH pass without
-        [accretion], no SPH when the star is a point mass. The driver fills its slots from
-        this list and never asks the scene again.
-        """
-        cached = self.__dict__.get("_stages")
-        if cached is not None and cached[0] == self.to_dict():
-            return cached[1]
-        out = []
-        if self.has_gas:
-            sph = self.sph or SPHParams()
-            eos = self.eos or EOSParams()
-            out.append(Stage("sph.density", "hydro",
-                             f"h-rho summation, {sph.n_neighbours} neighbours, grad-h "
-                             "(Springel & Hernquist 2002; Price 2012)"))
-            out.append(Stage("eos." + eos.kind.replace("+", "_"), "hydro",
-                             "ideal gas" if eos.kind == "ideal" else
-                             "ideal gas + radiation (thesis eq. 1.9)"))
-            out.append(Stage("sph.forces", "hydro",
-                             f"grad-h momentum and energy, {sph.kernel} kernel, viscosity "
-                             f"{sph.viscosity} alpha={sph.av_alpha:g} beta={sph.av_beta:g}"
-                             + (" + Balsara switch (Balsara 1995)" if sph.balsara else "")))
-            if self.gravity is not None and self.gravity.self_gravity:
-                g = self.gravity
-                if g.method == "tree":
-                    mac = (f"relative opening alpha={g.alpha:g} (Springel 2005)"
-                           if g.opening == "relative" else f"theta={g.theta:g}")
-                    out.append(Stage("gravity.tree", "self_gravity",
-                                     f"Barnes-Hut tree, {mac}, "
-                                     + ("quadrupole" if g.quadrupole else "monopole")
-                                     + ", kernel-softened (Barnes & Hut 1986; "
-                                     "Price & Monaghan 2007)"))
-                else:
-                    out.append(Stage("gravity.direct", "self_gravity",
-                                     "direct summation, kernel-softened "
-                                     "(Price & Monaghan 2007)"))
-            if self.point_mass_kinds:
-                out.append(Stage("gravity.point_mass", "coupling",
-                                 "softened gas <-> point-mass forces, Bridge kicks "
-                                 "(Fujii et al. 2007)"
-                                 + ("; they, the hydro pairs" + (
-                                    " and the near-field self-gravity" if self.gravity
-                                    is not None and self.gravity.self_gravity else "")
-                                    + " of up to the fastest "
-                                    f"{self.subcycle_fraction:g} of the gas take substeps "
-                                    "(r-RESPA, Tuckerman et al. 1992)" if self.subcycle
-                                    else "")))
-            if (self.bh is not None and self.accretion is not None
-                    and self.accretion.model != "none"):
-                out.append(Stage(f"bh.accretion.{self.accretion.model}", "bh",
-                                 "Bondi-Hoyle capped at Eddington (thesis eqs. 2.14-2.16)"))
-            limits = f"Courant, force and du/dt limits, C = {sph.courant:g}"
-            if self.point_mass_kinds:
-                f = self.proximity_factor
-                limits += (f" + point-mass proximity r/v, sqrt(r/a) x {f:g} "
-                           "(StarSmasher dt5, dt6)"
-                           + ("; per particle: the step leaves out up to the fastest "
-                              f"{self.subcycle_fraction:g} (as many as lower the work), the "
-                              "substep is their smallest, proximity limits x "
-                              f"{self.substep_factor:g}" if self.subcycle else ""))
-            out.append(Stage("sph.timestep", "timestep", limits))
-        if self.point_mass_kinds:
-            out.append(Stage("nbody.ias15", "nbody",
-                             f"REBOUND IAS15 for {', '.join(self.point_mass_kinds)} "
-                             "(Rein & Spiegel 2015)"))
-        stages = tuple(out)
-        self.__dict__["_stages"] = (self.to_dict(), stages)
-        return stages
-
     # -- validation -----------------------------------------------------------------------
     def validate(self) -> "Scene":
         """Cross-section checks that single keys cannot express. Returns self."""
         kind = self.initial.kind
+        ik = self.initial_kind
         if kind == "encounter":
             for sec in ("star", "bh", "orbit"):
                 if getattr(self, sec) is None:
                     raise SceneError(sec, f"initial.kind = 'encounter' needs a [{sec}] section")
         if kind == "star" and self.star is None:
             raise SceneError("star", "initial.kind = 'star' needs a [star] section")
-        if kind in ("star", "evrard") and (self.gravity is None
-                                            or not self.gravity.self_gravity):
+        if ik.self_bound and (self.gravity is None or not self.gravity.self_gravity):
             raise SceneError("gravity.self_gravity", f"initial.kind = {kind!r} is held "
                              "together by self-gravity: add [gravity] with self_gravity = true")
         if self.orbit is not None:
@@ -496,8 +436,7 @@ class Scene:
         if self.sph is not None and self.sph.hfloor >= self.sph.hceiling:
             raise SceneError("sph.hfloor", f"got {self.sph.hfloor!r}: must be < sph.hceiling "
                              f"= {self.sph.hceiling:g} Rsun")
-        if (self.gravity is not None and self.gravity.self_gravity
-                and kind in ("sod", "sedov", "wave")):
+        if self.gravity is not None and self.gravity.self_gravity and ik.periodic:
             raise SceneError("gravity.self_gravity", f"initial.kind = {kind!r} is a periodic "
                              "box; self-gravity is open-boundary only (set it false or "
                              "remove [gravity])")

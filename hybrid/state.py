@@ -1,8 +1,14 @@
 """Simulation state: structure-of-arrays gas, plus the run's clock and counters.
 
-Everything needed for an exact restart lives in :class:`RunState` (the gas arrays, the
-point-mass blob from :mod:`hybrid.nbody`, time, step counters, output counters and the
-cumulative energy ledger), so a checkpoint is this object written to HDF5 and nothing else.
+:class:`GasState` holds the particles: their primary state (``PRIMARY``: positions,
+velocities, masses, u, h, mean molecular weight, IDs), what the last force evaluation
+derived from it (density, pressure, sound speed, grad-h terms, div v, curl v, potential),
+and the slow derivatives the step carries from one end to the other (acc, du), with the
+feedback heating for the snapshots. :class:`RunState` is the run's clock, counters and
+energy ledger, with the gas. The scratch of the passes lives with whoever makes it: the
+Bridge's split (hybrid.bridge.SplitState), a stage's per-particle arrays (``Stage.ARRAYS``,
+e.g. the tree's reference accelerations), the hydro's neighbour lists and work buffers.
+A checkpoint (hybrid.io.checkpoint) is all of these, with the REBOUND state.
 
 Conventions (docs/conventions.md): float64 arrays, positions and vectors shape (N, 3), code units
 (G = 1, Msun, Rsun, t_unit); ``u`` is specific internal energy, ``du_fb`` the feedback heating
@@ -27,30 +33,22 @@ class GasState:
     mass: np.ndarray
     u: np.ndarray
     h: np.ndarray
-    rho: np.ndarray = None
+    rho: np.ndarray = None         # density of the last force evaluation
     mu: np.ndarray = None          # mean molecular weight per particle
     ids: np.ndarray = None
-    # The Bridge's split (hybrid.driver): total acceleration = acc + acc_fast + acc_pm and
-    # total SPH du/dt = du + du_fast. acc_fast, du_fast: the hydro pairs of the particles
-    # flagged ``fast`` (near a point mass), which take the coupling substeps with acc_pm;
-    # acc, du: the other pairs and the self-gravity, on the SPH step.
+    # slow derivatives (hybrid.bridge): hydro and self-gravity less the fast particles' share
+    # (total acceleration = acc + the split's acc_fast + the coupling stage's acc)
     acc: np.ndarray = None
-    acc_fast: np.ndarray = None
-    acc_pm: np.ndarray = None      # pull of the point masses
     du: np.ndarray = None
-    du_fast: np.ndarray = None
-    fast: np.ndarray = None        # bool (N,)
-    r_switch: np.ndarray = None    # a fast particle's self-gravity switching radius (0: slow)
     du_fb: np.ndarray = None       # du/dt from BH feedback
-    pot: np.ndarray = None         # gravitational potential per unit mass (gas + point masses)
+    # derived by the last force evaluation
+    pot: np.ndarray = None         # gravitational potential per unit mass of the gas
     omega: np.ndarray = None       # grad-h correction Omega_i (Springel & Hernquist 2002)
     pressure: np.ndarray = None
     cs: np.ndarray = None
     divv: np.ndarray = None
     curlv: np.ndarray = None
     zeta: np.ndarray = None        # softening grad-h term zeta_i (Price & Monaghan 2007 eq. 27)
-    g_ref: np.ndarray = None       # |a| of the last self-gravity pass (the tree's relative
-                                   # opening criterion; 0 before the first)
 
     def __post_init__(self):
         def f64(a):
@@ -63,17 +61,12 @@ class GasState:
         self.mass = f64(np.broadcast_to(self.mass, (n,)))
         self.u = f64(np.broadcast_to(self.u, (n,)))
         self.h = f64(np.broadcast_to(self.h, (n,)))
-        for name in ("rho", "du", "du_fast", "r_switch", "du_fb", "pot", "omega", "pressure", "cs", "divv", "curlv",
-                     "zeta", "g_ref"):
+        for name in ("rho", "du", "du_fb", "pot", "omega", "pressure", "cs", "divv", "curlv",
+                     "zeta"):
             a = getattr(self, name)
             setattr(self, name, np.zeros(n) if a is None else f64(np.broadcast_to(a, (n,))))
         self.mu = np.full(n, 0.62) if self.mu is None else f64(np.broadcast_to(self.mu, (n,)))
         self.acc = np.zeros((n, 3)) if self.acc is None else f64(self.acc).reshape(n, 3)
-        for name in ("acc_pm", "acc_fast"):
-            a = getattr(self, name)
-            setattr(self, name, np.zeros((n, 3)) if a is None else f64(a).reshape(n, 3))
-        self.fast = (np.zeros(n, np.bool_) if self.fast is None
-                     else np.array(np.broadcast_to(self.fast, (n,)), np.bool_))
         self.ids = (np.arange(1, n + 1, dtype=np.int64) if self.ids is None
                     else np.ascontiguousarray(self.ids, dtype=np.int64))
 
@@ -81,9 +74,19 @@ class GasState:
     def n(self) -> int:
         return self.pos.shape[0]
 
-    # Arrays a restart needs; the rest are recomputed from these by one force evaluation.
-    RESTART = ("pos", "vel", "mass", "u", "h", "mu", "ids", "acc", "acc_fast", "acc_pm", "du",
-               "du_fast", "fast", "r_switch", "du_fb", "rho", "g_ref")
+    # The particles' own state; everything else follows from it by a force evaluation (the
+    # derived fields of the last one, at the state the step's closing forces saw, are part
+    # of an exact restart: GasState.arrays()).
+    PRIMARY = ("pos", "vel", "mass", "u", "h", "mu", "ids")
+
+    def kinetic_energy(self) -> float:
+        """sum_i m_i v_i^2 / 2."""
+        v2 = np.einsum("ij,ij->i", self.vel, self.vel)
+        return float(0.5 * np.sum(self.mass * v2))
+
+    def internal_energy(self) -> float:
+        """sum_i m_i u_i."""
+        return float(np.sum(self.mass * self.u))
 
     def reorder(self, order: np.ndarray) -> None:
         """Permute every per-particle array by ``order`` (IDs travel with the particles)."""
@@ -106,8 +109,6 @@ class RunState:
     steps: int = 0
     dt: float = 0.0
     n_sub: int = 1                 # coupling substeps in the last step (hybrid.driver)
-    dt_next: float = 0.0           # the next step and substep, chosen at the end of the last
-    dt_sub_next: float = 0.0       # step with the split (hybrid.driver)
     e_fb_cum: float = 0.0          # cumulative feedback energy injected [E_unit]
     n_snapshot: int = 0            # index of the next snapshot file
     next_snapshot: float = 0.0

@@ -36,8 +36,8 @@ def main():
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="scene override for all runs (repeatable)")
     a = ap.parse_args()
-    ref = run(0.025, a.set + ["bh.subcycle=false"])[0]
-    for label, sets in (("split", a.set), ("one global step", a.set + ["bh.subcycle=false"])):
+    ref = run(0.025, a.set + ["timestep.subcycle=false"])[0]
+    for label, sets in (("split", a.set), ("one global step", a.set + ["timestep.subcycle=false"])):
         errs = []
         for c in (0.2, 0.1, 0.05):
             x, steps, de, n_sub, n_fast = run(c, sets)

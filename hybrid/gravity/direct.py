@@ -1,8 +1,8 @@
 """Direct-summation softened gravity: the reference for the tree, and the method for small N.
 
 a_i = -G sum_{j != i} m_j F_ij r_ij,  phi_i = -G sum_{j != i} m_j P_ij with the pair factors
-F_ij = (F(r, h_i) + F(r, h_j)) / 2 and P_ij likewise (hybrid.gravity.softening). O(N^2); each
-prange iteration writes only its own i.
+F_ij = (F(r, h_i) + F(r, h_j)) / 2 and P_ij likewise (hybrid.kernels.pair_force_factor,
+pair_potential_factor). O(N^2); each prange iteration writes only its own i.
 """
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import math
 import numba as nb
 import numpy as np
 
-from hybrid.gravity.softening import force_factor, potential_factor
+from hybrid.kernels import pair_force_factor, pair_potential_factor
 
 __all__ = ["direct_gravity"]
 
@@ -29,12 +29,11 @@ def _direct(pos, mass, h, kid, acc, pot):
             dy = pos[i, 1] - pos[j, 1]
             dz = pos[i, 2] - pos[j, 2]
             r = math.sqrt(dx * dx + dy * dy + dz * dz)
-            f = 0.5 * mass[j] * (force_factor(r, h[i], kid) + force_factor(r, h[j], kid))
+            f = mass[j] * pair_force_factor(r, h[i], h[j], kid)
             ax -= f * dx
             ay -= f * dy
             az -= f * dz
-            p -= 0.5 * mass[j] * (potential_factor(r, h[i], kid)
-                                  + potential_factor(r, h[j], kid))
+            p -= mass[j] * pair_potential_factor(r, h[i], h[j], kid)
         acc[i, 0] = ax
         acc[i, 1] = ay
         acc[i, 2] = az

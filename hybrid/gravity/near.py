@@ -9,19 +9,20 @@ the distance-switched form of Humphreys, Friesner & Berne 1994, J. Phys. Chem. 9
 with S = 1 for r <= R, S = 0 for r >= 2R and the quintic smoothstep in between, so both
 parts are twice continuously differentiable along the orbits and the slow remainder varies
 only as fast as the pairs cross the switching shell. Here F_ij is the kernel-softened pair
-force of hybrid.gravity.softening (the tree's own near-field pair, Price & Monaghan 2007
-eq. 13). The fast part is summed for every pair with at least one particle of the subset
+force of hybrid.kernels.pair_force_factor (the tree's own near-field pair, Price & Monaghan
+2007 eq. 13). The fast part is summed for every pair with at least one particle of the subset
 (``members``), both sides, so it is antisymmetric pair by pair and momentum is conserved to
-round-off; the driver takes it from the tree's total at the same state, leaving the slow
-part (the far field, and the tree's error) on the long step.
+round-off; the Bridge takes it from the tree's total at the same state, leaving the slow
+part (the far field, and the tree's error) on the long step (hybrid.bridge).
 
 Why: gas orbiting deep inside a point mass's softening takes the coupling substeps, but its
 self-gravity (from the gas orbiting with it) changes along that orbit; kicked only on the long
 step it was sampled ~1.4 rad of orbit apart, and the energy drifted (2e-4 of E per 0.3
 t_unit on the thesis scene's late cloud, docs/scenes.md).
 
-The members are split into a fixed number of work items, each summing into its own arrays,
-added in item order: the result does not depend on the number of threads.
+The members are split into a fixed number of work items (hybrid.parallel.SUBSET_ITEMS), each
+summing into its own arrays, added in item order: the result does not depend on the number
+of threads.
 """
 from __future__ import annotations
 
@@ -30,12 +31,12 @@ import math
 import numba as nb
 import numpy as np
 
-from hybrid.gravity.softening import force_factor
-from hybrid.sph.neighbours import gather_box
+from hybrid.kernels import pair_force_factor
+from hybrid.parallel import SUBSET_ITEMS, add_items, item_range
+from hybrid.tree.neighbours import gather_box
 
 __all__ = ["switch", "subset_near_gravity"]
 
-_ITEMS = 4
 _STACK = 128
 
 
@@ -61,7 +62,8 @@ def _near(pos, mass, h, kid, members, r_in, perm, start, end, left, right, lo, h
         acc = acc_p[t]
         stack = np.empty(_STACK, np.int64)
         cand = np.empty(64, np.int64)
-        for q in range(t * nm // n_items, (t + 1) * nm // n_items):
+        lo_q, hi_q = item_range(t, nm, n_items)
+        for q in range(lo_q, hi_q):
             i = members[q]
             ri = r_in[i]
             r_out2 = 4.0 * ri * ri
@@ -85,8 +87,7 @@ def _near(pos, mass, h, kid, members, r_in, perm, start, end, left, right, lo, h
                     if r2 >= r_out2:
                         continue
                     r = math.sqrt(r2)
-                    f = switch(r, ri, 2.0 * ri) * 0.5 * (force_factor(r, h[i], kid)
-                                                         + force_factor(r, h[j], kid))
+                    f = switch(r, ri, 2.0 * ri) * pair_force_factor(r, h[i], h[j], kid)
                     ax -= mass[j] * f * dx
                     ay -= mass[j] * f * dy
                     az -= mass[j] * f * dz
@@ -103,7 +104,7 @@ def subset_near_gravity(tree, members, r_in, pos, mass, h, kid: int, acc,
     """Add G sum_ij S(r_ij; R_ij, 2 R_ij) F_ij to acc (N, 3) for every pair with at least one
     particle in ``members`` (int indices) and r_ij < 2 R_ij, both sides. ``r_in`` (N,) holds
     each member's switching radius (> 0; the value at other particles is ignored) and the pair
-    uses R_ij = the larger of its members' radii. ``tree`` is a hybrid.sph.tree.Tree whose
+    uses R_ij = the larger of its members' radii. ``tree`` is a hybrid.tree.Tree whose
     boxes bound the current positions (built or refitted on them); open boundaries."""
     members = np.ascontiguousarray(members, np.int64)
     n = pos.shape[0]
@@ -113,9 +114,10 @@ def subset_near_gravity(tree, members, r_in, pos, mass, h, kid: int, acc,
     radius[members] = r_in[members]
     if not np.all(radius[members] > 0.0):
         raise ValueError("every member needs a switching radius r_in > 0")
-    n_items = max(1, min(_ITEMS, members.size))
+    n_items = max(1, min(SUBSET_ITEMS, members.size))
     acc_p = np.zeros((n_items, n, 3))
     _near(pos, mass, h, int(kid), members, radius, tree.perm, tree.start, tree.end,
           tree.left, tree.right, tree.lo, tree.hi, np.zeros(3), acc_p)
-    for t in range(n_items):
-        acc += G * acc_p[t]
+    if G != 1.0:
+        acc_p *= G
+    add_items(acc_p, acc)

@@ -2,7 +2,7 @@
 1095), softened the same way both ways.
 
 Point mass k (mass M_k, softening eps_k) acts on gas particle i as a mass spread by the SPH
-kernel with h = eps_k (Price & Monaghan 2007 sec. 2; hybrid.gravity.softening):
+kernel with h = eps_k (Price & Monaghan 2007 sec. 2; hybrid.kernels):
 
     a_i = -G M_k F(r_ik, eps_k) (x_i - x_k),     phi_i = -G M_k P(r_ik, eps_k),
 
@@ -23,11 +23,10 @@ import math
 import numba as nb
 import numpy as np
 
-from hybrid.gravity.softening import force_factor, potential_factor
+from hybrid.kernels import force_factor, potential_factor
+from hybrid.parallel import POINT_MASS_CHUNK, add_item_sums
 
-__all__ = ["point_mass_forces", "point_mass_timestep", "point_mass_timesteps", "CHUNK"]
-
-CHUNK = 512
+__all__ = ["point_mass_forces", "point_mass_timestep", "point_mass_timesteps"]
 
 
 @nb.njit(cache=True, inline="always")
@@ -50,7 +49,7 @@ def _forces(pos, mass, pm_pos, pm_mass, pm_soft, kid, acc, pot, part_acc, part_e
             part_acc[c, k, 1] = 0.0
             part_acc[c, k, 2] = 0.0
         part_e[c] = 0.0
-        for i in range(c * CHUNK, min(n, (c + 1) * CHUNK)):
+        for i in range(c * POINT_MASS_CHUNK, min(n, (c + 1) * POINT_MASS_CHUNK)):
             ax = ay = az = 0.0
             phi = 0.0
             for k in range(npm):
@@ -88,15 +87,14 @@ def point_mass_forces(pos, mass, pm_pos, pm_mass, pm_soft, kid, acc):
     pm_pos = np.ascontiguousarray(pm_pos, np.float64)
     pm_mass = np.ascontiguousarray(pm_mass, np.float64)
     pm_soft = np.ascontiguousarray(pm_soft, np.float64)
-    nchunk = max(1, (n + CHUNK - 1) // CHUNK)
+    nchunk = max(1, (n + POINT_MASS_CHUNK - 1) // POINT_MASS_CHUNK)
     part_acc = np.empty((nchunk, pm_pos.shape[0], 3))
     part_e = np.empty(nchunk)
     pot = np.empty(n)
     _forces(pos, mass, pm_pos, pm_mass, pm_soft, int(kid), acc, pot, part_acc, part_e)
     # chunk order, not thread order: the same sum on any number of threads
-    pm_acc = np.zeros((pm_pos.shape[0], 3))
-    for c in range(nchunk):
-        pm_acc += part_acc[c]
+    pm_acc = np.empty((pm_pos.shape[0], 3))
+    add_item_sums(part_acc, pm_acc)
     return pm_acc, pot, float(np.sum(part_e))
 
 

@@ -1,12 +1,12 @@
 """Barnes-Hut gravity (Barnes & Hut 1986) on the SPH k-d tree, kernel-softened.
 
-Node moments are built bottom-up on the tree of hybrid.sph.tree: mass, centre of mass,
+Node moments are built bottom-up on the tree of hybrid.tree: mass, centre of mass,
 the traceless quadrupole Q_ab = sum m (3 x_a x_b - r^2 delta_ab) about the centre of mass
 (shifted to the parent by the parallel-axis rule), the largest h, and b_max, the largest
 distance from the centre of mass to a corner of the node's box.
 
 The walk is done once per group (Barnes 1990): the largest nodes of <= GROUP = 2 LEAF
-particles (hybrid.sph.tree; ~20 on average, which is faster and more accurate than walking
+particles (hybrid.tree; ~20 on average, which is faster and more accurate than walking
 each leaf, docs/performance.md). A node is accepted for the whole group when it passes the
 opening criterion (below) at d_min, the distance from its centre of mass to the group's
 box. Softening, two ways:
@@ -41,7 +41,7 @@ Accepted nodes act on each particle through
     phi = -G [M / r + r.Q.r / (2 r^5)],   a = -G M r / r^3 + G [Q.r / r^5 - 5/2 (r.Q.r) r / r^7]
 
 (r from the node's centre of mass to the particle); the particles of leaves that are not
-accepted interact directly (with the pair softening of hybrid.gravity.softening). Each group
+accepted interact directly (with the pair softening of hybrid.kernels). Each group
 writes only its own particles, the softening pairs are summed by a fixed number of work
 items into their own arrays (added in item order), and the order of every sum is fixed by
 the walk, so results do not depend on the thread count.
@@ -53,8 +53,9 @@ import math
 import numba as nb
 import numpy as np
 
-from hybrid.gravity.softening import force_factor, potential_factor
-from hybrid.sph.neighbours import CHUNK_LEAVES, point_node_dist2
+from hybrid.kernels import pair_force_factor, pair_potential_factor
+from hybrid.parallel import PASS_ITEMS, add_items, item_range
+from hybrid.tree.neighbours import CHUNK_LEAVES, point_node_dist2
 
 __all__ = ["tree_gravity", "node_moments"]
 
@@ -167,9 +168,30 @@ def _interaction_lists(group, theta, alpha, a_group, h_group, left, right, lo, h
     return nf, nn
 
 
+@nb.njit(cache=True, inline="always", fastmath=True)
+def _multipole(dx, dy, dz, m, qxx, qxy, qxz, qyy, qyz, qzz):
+    """Acceleration and potential (per unit G) at the offset (dx, dy, dz) from a node's
+    centre of mass, of its mass m and traceless quadrupole Q (all zero: the monopole only):
+    phi = -[m / r + r.Q.r / (2 r^5)], a = -m r / r^3 + Q.r / r^5 - 5/2 (r.Q.r) r / r^7."""
+    r2 = dx * dx + dy * dy + dz * dz
+    inv_r = 1.0 / math.sqrt(r2)
+    inv_r2 = inv_r * inv_r
+    inv_r3 = inv_r * inv_r2
+    qx = qxx * dx + qxy * dy + qxz * dz
+    qy = qxy * dx + qyy * dy + qyz * dz
+    qz = qxz * dx + qyz * dy + qzz * dz
+    rqr = dx * qx + dy * qy + dz * qz
+    inv_r5 = inv_r3 * inv_r2
+    c = 2.5 * rqr * inv_r5 * inv_r2
+    return (qx * inv_r5 - (m * inv_r3 + c) * dx, qy * inv_r5 - (m * inv_r3 + c) * dy,
+            qz * inv_r5 - (m * inv_r3 + c) * dz, -(m * inv_r + 0.5 * rqr * inv_r5))
+
+
 @nb.njit(cache=True, inline="always")
-def _multipole(x, y, z, node, mn, com, quad, quadrupole):
-    """Acceleration and potential at (x, y, z) of a node's monopole (+ quadrupole)."""
+def _node_multipole(x, y, z, node, mn, com, quad, quadrupole):
+    """_multipole of node at (x, y, z), summed in another order: the per-particle
+    refinement's own copy, kept because its sums are part of the results the code is checked
+    against bit for bit (tests/unit/test_gravity.py compares both with direct summation)."""
     dx = x - com[node, 0]
     dy = y - com[node, 1]
     dz = z - com[node, 2]
@@ -197,8 +219,8 @@ def _multipole(x, y, z, node, mn, com, quad, quadrupole):
 
 
 @nb.njit(cache=True, inline="always")
-def _gather_group(far, nf, near, nn, mn, com, quad, quadrupole, perm, start, end, pos, mass, h,
-                  fb, noff, nbuf, nidx):
+def _gather_group(far, nf, near, nn, mn, com, quad, perm, start, end, pos, mass, h, fb, noff,
+                  nbuf, nidx):
     """Copy the group's far nodes (centre of mass, mass, quadrupole) into fb (10, nf) and the
     particles of its near leaves (x, y, z, m, h and index) into nbuf (5, .), nidx, leaf q's
     slice being noff[q]:noff[q + 1], so every particle of the group then reads them in
@@ -210,7 +232,7 @@ def _gather_group(far, nf, near, nn, mn, com, quad, quadrupole, perm, start, end
         fb[2, q] = com[node, 2]
         fb[3, q] = mn[node]
         for c in range(6):
-            fb[4 + c, q] = quad[node, c] if quadrupole else 0.0
+            fb[4 + c, q] = quad[node, c]
     o = 0
     for q in range(nn):
         node = near[q]
@@ -228,8 +250,8 @@ def _gather_group(far, nf, near, nn, mn, com, quad, quadrupole, perm, start, end
 
 
 @nb.njit(cache=True, inline="always")
-def _group(group, theta, alpha, a_ref, quadrupole, perm, start, end, left, right, lo, hi, mn,
-           com, quad, hmax, bmax, pos, mass, h, far, near, stack, fb, noff, nbuf, nidx, box0):
+def _group(group, theta, alpha, a_ref, perm, start, end, left, right, lo, hi, mn, com, quad,
+           hmax, bmax, pos, mass, h, far, near, stack, fb, noff, nbuf, nidx, box0):
     """One group's interaction lists (_interaction_lists, with the group's smallest a_ref)
     and their contiguous copies (_gather_group), the buffers grown as needed. Returns the
     buffers (new ones where they grew), nf, nn and the number of near particles. box0 is
@@ -254,36 +276,24 @@ def _group(group, theta, alpha, a_ref, quadrupole, perm, start, end, left, right
     if n_near > nidx.shape[0]:
         nbuf = np.empty((5, 2 * n_near))
         nidx = np.empty(2 * n_near, np.int64)
-    _gather_group(far, nf, near, nn, mn, com, quad, quadrupole, perm, start, end, pos, mass, h,
-                  fb, noff, nbuf, nidx)
+    _gather_group(far, nf, near, nn, mn, com, quad, perm, start, end, pos, mass, h, fb, noff,
+                  nbuf, nidx)
     return far, near, fb, noff, nbuf, nidx, nf, nn, n_near
 
 
 @nb.njit(cache=True, inline="always", fastmath=True)
 def _far_sum(x, y, z, fb, nf):
-    """Acceleration and potential at (x, y, z) of the group's accepted nodes: the multipole
-    of _multipole, on the contiguous copy fb (one vectorisable loop)."""
+    """Acceleration and potential at (x, y, z) of the group's accepted nodes (_multipole),
+    on their contiguous copy fb (one vectorisable loop)."""
     ax = ay = az = 0.0
     p = 0.0
     for q in range(nf):
-        dx = x - fb[0, q]
-        dy = y - fb[1, q]
-        dz = z - fb[2, q]
-        r2 = dx * dx + dy * dy + dz * dz
-        inv_r = 1.0 / math.sqrt(r2)
-        inv_r2 = inv_r * inv_r
-        inv_r3 = inv_r * inv_r2
-        m = fb[3, q]
-        qx = fb[4, q] * dx + fb[5, q] * dy + fb[6, q] * dz
-        qy = fb[5, q] * dx + fb[7, q] * dy + fb[8, q] * dz
-        qz = fb[6, q] * dx + fb[8, q] * dy + fb[9, q] * dz
-        rqr = dx * qx + dy * qy + dz * qz
-        inv_r5 = inv_r3 * inv_r2
-        c = 2.5 * rqr * inv_r5 * inv_r2
-        ax += qx * inv_r5 - (m * inv_r3 + c) * dx
-        ay += qy * inv_r5 - (m * inv_r3 + c) * dy
-        az += qz * inv_r5 - (m * inv_r3 + c) * dz
-        p -= m * inv_r + 0.5 * rqr * inv_r5
+        fx, fy, fz, fp = _multipole(x - fb[0, q], y - fb[1, q], z - fb[2, q], fb[3, q],
+                                    fb[4, q], fb[5, q], fb[6, q], fb[7, q], fb[8, q], fb[9, q])
+        ax += fx
+        ay += fy
+        az += fz
+        p += fp
     return ax, ay, az, p
 
 
@@ -327,7 +337,7 @@ def _near_softened(i, x, y, z, group, near, nn, noff, nbuf, nidx, h, kid, theta,
         soft = 2.0 * max(hi_, hmax[node])
         # (a leaf holding i never passes from i's position: b_max >= d there)
         if node != group and _accept(node, d2, soft, theta, alpha, a_ref[i], mn, bmax):
-            fx, fy, fz, fp = _multipole(x, y, z, node, mn, com, quad, quadrupole)
+            fx, fy, fz, fp = _node_multipole(x, y, z, node, mn, com, quad, quadrupole)
             ax += fx
             ay += fy
             az += fz
@@ -348,10 +358,8 @@ def _near_softened(i, x, y, z, group, near, nn, noff, nbuf, nidx, h, kid, theta,
                 pp = nbuf[3, o] * inv_r
             else:
                 r = math.sqrt(r2)
-                f = 0.5 * nbuf[3, o] * (force_factor(r, hi_, kid)
-                                        + force_factor(r, h_j, kid))
-                pp = 0.5 * nbuf[3, o] * (potential_factor(r, hi_, kid)
-                                         + potential_factor(r, h_j, kid))
+                f = nbuf[3, o] * pair_force_factor(r, hi_, h_j, kid)
+                pp = nbuf[3, o] * pair_potential_factor(r, hi_, h_j, kid)
             ax -= f * dx
             ay -= f * dy
             az -= f * dz
@@ -368,7 +376,7 @@ def _walk(pos, mass, h, kid, theta, alpha, a_ref, quadrupole, point_near, groups
     """The walk: each group's far nodes as multipoles; its near leaves as point masses with
     point_near (their softening then comes from _soft_pairs, exactly, whether the walk summed
     a pair directly or within a multipole), else softened, with the per-particle
-    refinement."""
+    refinement. quad is zero for a monopole walk."""
     nl = groups.shape[0]
     n_chunks = (nl + CHUNK_LEAVES - 1) // CHUNK_LEAVES
     for ch in nb.prange(n_chunks):
@@ -383,9 +391,8 @@ def _walk(pos, mass, h, kid, theta, alpha, a_ref, quadrupole, point_near, groups
         for li in range(ch * CHUNK_LEAVES, min(nl, (ch + 1) * CHUNK_LEAVES)):
             group = groups[li]
             far, near, fb, noff, nbuf, nidx, nf, nn, n_near = _group(
-                group, theta, alpha, a_ref, quadrupole, perm, start, end, left, right, lo, hi,
-                mn, com, quad, hmax, bmax, pos, mass, h, far, near, stack, fb, noff, nbuf,
-                nidx, box0)
+                group, theta, alpha, a_ref, perm, start, end, left, right, lo, hi, mn, com,
+                quad, hmax, bmax, pos, mass, h, far, near, stack, fb, noff, nbuf, nidx, box0)
             for k in range(start[group], end[group]):
                 i = perm[k]
                 x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
@@ -406,17 +413,19 @@ def _walk(pos, mass, h, kid, theta, alpha, a_ref, quadrupole, point_near, groups
 def _soft_pairs(rows, count, pos, mass, h, kid, acc_p, pot_p):
     """The softening of every pair inside a kernel, r_ij < 2 max(h_i, h_j), once, both
     sides: the mean kernel-softened force and potential minus the Newtonian ones the walk
-    gave them (hybrid.gravity.softening). The pairs are those of the SPH force pass (the
+    gave them (hybrid.kernels.pair_force_factor). The pairs are those of the SPH force pass (the
     density pass's gather lists, rows[i, :count[i]]: j != i with r_ij < 2 h_i; a pair in both
     rows is taken by the lower index, hybrid.sph.forces._forces_lists). Work item t takes
-    the particles t N / T .. (t+1) N / T - 1 into acc_p[t], pot_p[t] (zeroed here)."""
+    the particles item_range(t, N, T) into acc_p[t], pot_p[t] (zeroed here;
+    hybrid.parallel)."""
     n = h.shape[0]
     n_items = acc_p.shape[0]
     for t in nb.prange(n_items):
         acc, pot = acc_p[t], pot_p[t]
         acc[:, :] = 0.0
         pot[:] = 0.0
-        for i in range(t * n // n_items, (t + 1) * n // n_items):
+        lo_i, hi_i = item_range(t, n, n_items)
+        for i in range(lo_i, hi_i):
             xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
             h_i = h[i]
             ax = ay = az = 0.0
@@ -431,10 +440,8 @@ def _soft_pairs(rows, count, pos, mass, h, kid, acc_p, pot_p):
                 if j < i and r < 2.0 * h[j]:
                     continue  # also in j's row: j takes it
                 inv_r = 1.0 / r
-                df = (0.5 * (force_factor(r, h_i, kid) + force_factor(r, h[j], kid))
-                      - inv_r * inv_r * inv_r)
-                dp = 0.5 * (potential_factor(r, h_i, kid) + potential_factor(r, h[j], kid)) \
-                    - inv_r
+                df = pair_force_factor(r, h_i, h[j], kid) - inv_r * inv_r * inv_r
+                dp = pair_potential_factor(r, h_i, h[j], kid) - inv_r
                 ax -= mass[j] * df * dx
                 ay -= mass[j] * df * dy
                 az -= mass[j] * df * dz
@@ -447,21 +454,6 @@ def _soft_pairs(rows, count, pos, mass, h, kid, acc_p, pot_p):
             acc[i, 1] += ay
             acc[i, 2] += az
             pot[i] += p
-
-
-@nb.njit(cache=True, parallel=True)
-def _add_items(acc_p, pot_p, acc, pot):
-    """acc, pot += the work items' partial sums, added in item order."""
-    for i in nb.prange(acc.shape[0]):
-        for t in range(acc_p.shape[0]):
-            acc[i, 0] += acc_p[t, i, 0]
-            acc[i, 1] += acc_p[t, i, 1]
-            acc[i, 2] += acc_p[t, i, 2]
-            pot[i] += pot_p[t, i]
-
-
-# Work items of _soft_pairs (fixed: the sums do not depend on the number of threads).
-_ITEMS = 8
 
 
 def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: bool = True,
@@ -487,6 +479,8 @@ def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: b
     h = np.ascontiguousarray(h, np.float64)
     mn, com, quad, hmax, bmax = node_moments(pos, mass, h, tree.perm, tree.start, tree.end,
                                              tree.left, tree.right, tree.lo, tree.hi)
+    if not quadrupole:
+        quad[:] = 0.0  # the monopole walk: the multipoles' quadrupole terms vanish
     n = pos.shape[0]
     if alpha > 0.0:
         # a_ref = 0 at a particle accepts no node for its group (its sums are then direct)
@@ -504,9 +498,10 @@ def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: b
         _walk(pos, mass, h, int(kid), float(theta), float(alpha), a_ref, bool(quadrupole),
               True, tree.groups, tree.perm, tree.start, tree.end, tree.left, tree.right,
               tree.lo, tree.hi, mn, com, quad, hmax, bmax, acc, pot)
-        acc_p, pot_p = np.empty((_ITEMS, n, 3)), np.empty((_ITEMS, n))
+        acc_p, pot_p = np.empty((PASS_ITEMS, n, 3)), np.empty((PASS_ITEMS, n))
         _soft_pairs(rows, count, pos, mass, h, int(kid), acc_p, pot_p)
-        _add_items(acc_p, pot_p, acc, pot)
+        add_items(acc_p, acc)
+        add_items(pot_p, pot)
         if G != 1.0:
             acc *= G
             pot *= G

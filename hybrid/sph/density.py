@@ -18,11 +18,10 @@ import math
 import numba as nb
 import numpy as np
 
-from hybrid.gravity.softening import dphi_dh
-from hybrid.sph.kernels import dw_unit, kernel_dwdr, kernel_w_dwdr_dwdh, w_unit
-from hybrid.sph.neighbours import (CHUNK_LEAVES, gather, leaf_nodes, periodic_delta,
-                                   point_node_dist2)
-from hybrid.sph.tree import build_tree
+from hybrid.kernels import dphi_dh, dw_unit, kernel_dwdr, kernel_w_dwdr_dwdh, w_unit
+from hybrid.tree.kdtree import build_tree
+from hybrid.tree.neighbours import (CHUNK_LEAVES, gather, leaf_nodes, periodic_delta,
+                                    point_node_dist2)
 
 __all__ = ["compute_density", "h_from_density"]
 
@@ -250,7 +249,7 @@ def compute_density(pos, mass, h, *, kid, n_ngb, hfloor=0.0, hceiling=math.inf, 
     ``active`` (bool (N,)) limits the pass to those particles (their neighbours are all
     particles, at their current positions); ``out`` = (rho, omega, divv, curlv) arrays to
     update in place at the active particles (the others keep their values). ``tree`` may be
-    a refitted one (hybrid.sph.tree.refit_tree). ``tol``: Newton stops when its step is
+    a refitted one (hybrid.tree.refit_tree). ``tol``: Newton stops when its step is
     below tol h (default 1e-6, see _TOL; finite-difference checks of h(rho) need less).
 
     ``lists`` = (rows (N, K) int32, count (N,) int32): filled with each particle's gather

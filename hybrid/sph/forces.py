@@ -19,7 +19,9 @@ Viscosity Pi_ij (only for approaching pairs, v_ij . r_ij < 0):
 both times the Balsara (1995) switch fbar = (f_i + f_j)/2,
 f_i = |div v|_i / (|div v|_i + |curl v|_i + 1e-4 c_i / h_i).
 
-Each prange iteration writes only index i: results do not depend on the thread count.
+The pass that walks the tree writes only index i in each prange iteration; the passes over
+the pair lists and over a subset sum each pair once, both sides, into fixed work items
+(hybrid.parallel): results do not depend on the thread count.
 """
 from __future__ import annotations
 
@@ -28,10 +30,12 @@ import math
 import numba as nb
 import numpy as np
 
-from hybrid.sph.kernels import dw_unit
-from hybrid.sph.neighbours import (CHUNK_LEAVES, gather, leaf_nodes, periodic_delta,
-                                   point_node_dist2)
-from hybrid.sph.tree import node_hmax
+from hybrid.kernels import dw_unit
+from hybrid.parallel import (PASS_ITEMS, SUBSET_ITEMS, add_item_sums, item_range,
+                             max_items)
+from hybrid.tree.kdtree import node_hmax
+from hybrid.tree.neighbours import (CHUNK_LEAVES, gather, leaf_nodes, periodic_delta,
+                                    point_node_dist2)
 
 __all__ = ["hydro_forces", "hydro_subset_forces", "list_work_arrays", "VISCOSITY_IDS"]
 
@@ -208,12 +212,6 @@ def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel,
         vsig[i] = vmax
 
 
-# Work items of the list-driven pass (below): a fixed number, so that the sums (each item's
-# partial sums added in item order) do not depend on the number of threads; 8 balances two to
-# eight threads while its partial-sum arrays (8 x 5 doubles per particle) stay small.
-_LIST_ITEMS = 8
-
-
 @nb.njit(cache=True, parallel=True)
 def _forces_lists(rows, count, pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs, use_zeta,
                   box, kid, alpha, beta, balsara, visc, acc_p, du_p, vsig_p):
@@ -222,8 +220,8 @@ def _forces_lists(rows, count, pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs, 
     by the row that holds it, and by the lower index when both do (the test is the density
     pass's own, sqrt(r_ij^2) < 2 h_j, on the same r_ij^2, so the two rows agree to the bit on
     which pairs they share). Each pair adds both sides: m_j times the bracket to i, m_i times
-    it to j, equal and opposite. Work item t takes the particles t N / T .. (t+1) N / T - 1
-    and sums into acc_p[t], du_p[t], vsig_p[t] (zeroed here)."""
+    it to j, equal and opposite. Work item t takes the particles item_range(t, N, T) and sums
+    into acc_p[t], du_p[t], vsig_p[t] (zeroed here; hybrid.parallel)."""
     n = h.shape[0]
     n_items = acc_p.shape[0]
     for t in nb.prange(n_items):
@@ -231,7 +229,8 @@ def _forces_lists(rows, count, pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs, 
         acc[:, :] = 0.0
         du[:] = 0.0
         vsig[:] = 0.0
-        for i in range(t * n // n_items, (t + 1) * n // n_items):
+        lo_i, hi_i = item_range(t, n, n_items)
+        for i in range(lo_i, hi_i):
             h_i = h[i]
             inv_hi = inv_h[i]
             inv_hi4 = (inv_hi * inv_hi) * (inv_hi * inv_hi)
@@ -271,31 +270,6 @@ def _forces_lists(rows, count, pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs, 
 
 
 @nb.njit(cache=True, parallel=True)
-def _reduce_items(acc_p, du_p, vsig_p, acc, du, vsig):
-    """acc, du = the items' partial sums added in item order; vsig = their maximum."""
-    for i in nb.prange(acc.shape[0]):
-        ax, ay, az = acc_p[0, i, 0], acc_p[0, i, 1], acc_p[0, i, 2]
-        d = du_p[0, i]
-        v = vsig_p[0, i]
-        for t in range(1, acc_p.shape[0]):
-            ax += acc_p[t, i, 0]
-            ay += acc_p[t, i, 1]
-            az += acc_p[t, i, 2]
-            d += du_p[t, i]
-            v = max(v, vsig_p[t, i])
-        acc[i, 0] = ax
-        acc[i, 1] = ay
-        acc[i, 2] = az
-        du[i] = d
-        vsig[i] = v
-
-
-# Work items of the subset sums: a fixed number, each with its own partial-sum arrays added
-# in item order afterwards, so the result does not depend on the number of threads.
-_SUBSET_ITEMS = 4
-
-
-@nb.njit(cache=True, parallel=True)
 def _subset_forces(m_leaves, m_start, m_sorted, in_set, pos, vel, mass, h, rho, pr, fbal, zt,
                    inv_h, cs, use_zeta, rmax_node, perm, start, end, left, right, lo, hi, box,
                    kid, alpha, beta, balsara, visc, acc_p, du_p, vsig_p):
@@ -309,7 +283,8 @@ def _subset_forces(m_leaves, m_start, m_sorted, in_set, pos, vel, mass, h, rho, 
         cand = np.empty(256, np.int64)
         stack = np.empty(128, np.int64)
         acc, du, vsig = acc_p[t], du_p[t], vsig_p[t]
-        for li in range(t * nml // n_items, (t + 1) * nml // n_items):
+        lo_l, hi_l = item_range(t, nml, n_items)
+        for li in range(lo_l, hi_l):
             reach = 0.0
             for q in range(m_start[li], m_start[li + 1]):
                 reach = max(reach, 2.0 * h[m_sorted[q]])
@@ -375,7 +350,7 @@ def hydro_forces(tree, pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv,
         _forces_lists(rows, count, pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs, use_zeta,
                       np.asarray(box, np.float64), kid, float(alpha), float(beta),
                       bool(balsara), int(visc), acc_p, du_p, vsig_p)
-        _reduce_items(acc_p, du_p, vsig_p, acc, du, vsig)
+        _reduce(acc_p, du_p, vsig_p, acc, du, vsig)
         return
     rmax = node_hmax(tree.perm, tree.start, tree.end, tree.left, tree.right, 2.0 * h)
     perm = _h_sorted_perm(tree.perm, tree.start, tree.end, tree.leaves, h)
@@ -385,9 +360,16 @@ def hydro_forces(tree, pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv,
             int(visc), acc, du, vsig)
 
 
+def _reduce(acc_p, du_p, vsig_p, acc, du, vsig):
+    """acc, du = the items' partial sums added in item order; vsig = their maximum."""
+    add_item_sums(acc_p, acc)
+    add_item_sums(du_p, du)
+    max_items(vsig_p, vsig)
+
+
 def list_work_arrays(n):
     """The partial-sum arrays of the list-driven force pass for n particles (reusable)."""
-    t = _LIST_ITEMS
+    t = PASS_ITEMS
     return np.empty((t, n, 3)), np.empty((t, n)), np.empty((t, n))
 
 
@@ -417,7 +399,7 @@ def hydro_subset_forces(tree, members, pos, vel, mass, h, rho, omega, pressure, 
     m_sorted = members[order]
     m_leaves, first = np.unique(leaf_of[m_sorted], return_index=True)
     m_start = np.append(first, m_sorted.shape[0]).astype(np.int64)
-    n_items = max(1, min(_SUBSET_ITEMS, m_leaves.shape[0]))
+    n_items = max(1, min(SUBSET_ITEMS, m_leaves.shape[0]))
     acc_p, du_p, vsig_p = np.zeros((n_items, n, 3)), np.zeros((n_items, n)), np.zeros((n_items, n))
     _subset_forces(m_leaves.astype(np.int64), m_start, m_sorted, in_set, pos, vel, mass, h,
                    rho, pr, fbal, zt, inv_h, cs, use_zeta, rmax,
@@ -425,10 +407,4 @@ def hydro_subset_forces(tree, members, pos, vel, mass, h, rho, omega, pressure, 
                    tree.end, tree.left, tree.right, tree.lo, tree.hi,
                    np.asarray(box, np.float64), kid, float(alpha), float(beta),
                    bool(balsara), int(visc), acc_p, du_p, vsig_p)
-    acc[:] = acc_p[0]
-    du[:] = du_p[0]
-    vsig[:] = vsig_p[0]
-    for t in range(1, n_items):
-        acc += acc_p[t]
-        du += du_p[t]
-        np.maximum(vsig, vsig_p[t], out=vsig)
+    _reduce(acc_p, du_p, vsig_p, acc, du, vsig)

@@ -1,7 +1,10 @@
-"""The hydro stage: density, EOS, forces and the timestep limits, for the driver to call.
+"""The hydro stage: density, EOS, forces and the SPH timestep limits.
 
-Built once per Simulation from the scene's [sph] and [eos] sections (constants coerced to
-plain floats and ints here, at the Python edge, so the kernels compile once).
+Built once per run from the scene's [sph] and [eos] sections (hybrid.pipeline; constants
+coerced to plain floats and ints here, at the Python edge, so the kernels compile once).
+The density pass builds the k-d tree (hybrid.tree) and its gather lists hold every pair
+inside a kernel; the force pass and the self-gravity's softening (hybrid.gravity) reuse both
+at the same state, so one neighbour search serves SPH and gravity.
 """
 from __future__ import annotations
 
@@ -9,13 +12,14 @@ import math
 
 import numpy as np
 
+from hybrid.kernels import KERNEL_IDS
+from hybrid.scene import EOSParams, SPHParams
 from hybrid.sph.density import compute_density
 from hybrid.sph.eos import ideal_eos, ideal_radiation_eos
 from hybrid.sph.forces import (VISCOSITY_IDS, hydro_forces, hydro_subset_forces,
                                list_work_arrays)
-from hybrid.sph.kernels import KERNEL_IDS
-from hybrid.sph.tree import build_tree, refit_tree
-from hybrid.scene import EOSParams, SPHParams
+from hybrid.stage import Stage
+from hybrid.tree.kdtree import build_tree, refit_tree
 
 __all__ = ["Hydro"]
 
@@ -25,8 +29,15 @@ __all__ = ["Hydro"]
 LIST_BYTES_MAX = 2 << 30
 
 
-class Hydro:
-    """SPH hydrodynamics for one scene: ``compute(gas)`` fills rho, h, P, c_s, acc, du."""
+class Hydro(Stage):
+    """SPH hydrodynamics for one scene: ``compute(gas)`` fills rho, h, P, c_s, acc, du.
+
+    The first slow stage: its compute overwrites gas.acc and gas.du (the self-gravity adds
+    to them). ``spatial_order`` gives the tree order the driver sorts the gas into between
+    steps; ``particle_timesteps`` the SPH limits the Bridge chooses the step from."""
+
+    name = "sph.hydro"
+    level = "slow"
 
     def __init__(self, sph: SPHParams | None, eos: EOSParams | None, units, box=None,
                  self_gravity: bool = False):
@@ -40,7 +51,7 @@ class Hydro:
         self.temperature = None
         self.vsig = None
         self.tree = None
-        self.last_order = None  # the permutation of the last sort_particles
+        self.last_order = None  # the permutation of the last reorder
         # with self-gravity the density pass also gives zeta and the force loop adds the
         # softening grad-h terms (energy conservation with adaptive softening)
         self.self_gravity = bool(self_gravity)
@@ -50,6 +61,10 @@ class Hydro:
         self._rows = self._count = self._work = None
         self._row_len = int(1.5 * self.p.n_neighbours) + 16
         self._lists_valid = False  # whether _rows/_count hold the current state's pairs
+
+    def set_box(self, box) -> None:
+        """The periodic box (3,), 0 along open axes (the initial conditions give it)."""
+        self.box = np.zeros(3) if box is None else np.asarray(box, np.float64)
 
     def list_arrays(self, n):
         """The (rows, count) storage of the density pass's pair lists for n particles
@@ -82,23 +97,45 @@ class Hydro:
             if L > 0:
                 pos[:, d] -= L * np.floor(pos[:, d] / L + 0.5)
 
-    def sort_particles(self, gas) -> None:
-        """Put particles in tree (spatial) order so neighbour walks read memory in sequence.
+    def describe(self) -> str:
+        p, eos = self.p, self.eos
+        return (f"h-rho summation with {p.n_neighbours} neighbours, grad-h; EOS {eos.kind}; "
+                f"{p.kernel} kernel, viscosity {p.viscosity} alpha={p.av_alpha:g} "
+                f"beta={p.av_beta:g}" + (" with the Balsara switch" if p.balsara else ""))
 
-        Uses the tree of the last force computation (positions have moved by one step since:
-        the order only needs to be approximately spatial), so it costs a gather of every
-        gas array and no tree build. Call between steps only (it permutes every gas array).
-        """
+    def references(self) -> tuple[str, ...]:
+        refs = ["Springel & Hernquist 2002, MNRAS 333, 649 (grad-h, eqs. 5-9)",
+                "Price 2012, J. Comput. Phys. 231, 759 (eqs. 35, 38)",
+                "Monaghan 1992, ARA&A 30, 543 (viscosity, eq. 4.2)"
+                if self.p.viscosity == "standard" else
+                "Monaghan 1997, J. Comput. Phys. 136, 298 (signal-velocity viscosity)"]
+        if self.p.balsara:
+            refs.append("Balsara 1995, J. Comput. Phys. 121, 357")
+        if self.p.kernel == "wendland_c4":
+            refs.append("Dehnen & Aly 2012, MNRAS 425, 1068 (Wendland C4)")
+        if self.eos.kind == "ideal+radiation":
+            refs.append("Seitanakis 2019, eq. 1.9 (ideal gas + radiation)")
+        return tuple(refs)
+
+    def spatial_order(self, gas) -> np.ndarray:
+        """The tree (spatial) order to sort the particles into between steps, so that
+        neighbour walks read memory in sequence.
+
+        The tree of the last force computation (positions have moved by one step since: the
+        order only needs to be approximately spatial), so sorting costs a gather of every
+        gas array and no tree build."""
         if self.tree is None or self.tree.perm.shape[0] != gas.n:
-            perm = build_tree(gas.pos).perm
-        else:
-            perm = self.tree.perm
-        gas.reorder(perm)
-        self._lists_valid = False
-        self.last_order = perm  # for per-particle arrays kept outside the gas state
-        self.tree = None  # its particle indices refer to the old order
+            return build_tree(gas.pos).perm
+        return self.tree.perm
 
-    def compute(self, gas, hold_u=None) -> None:
+    def reorder(self, order) -> None:
+        """The gas was permuted: the tree's indices and the pair lists refer to the old
+        order."""
+        self._lists_valid = False
+        self.last_order = order
+        self.tree = None
+
+    def compute(self, gas, points=None, hold_u=None) -> None:
         """Density (updating h), EOS, velocity derivatives, hydro accelerations and du/dt.
 
         Overwrites gas.acc with the hydro acceleration (gravity adds to it afterwards).
@@ -139,16 +176,18 @@ class Hydro:
                      work=self._work if lists is not None else None)
         self._lists_valid = lists is not None
 
-    def subset(self, gas, members: np.ndarray, acc: np.ndarray, du: np.ndarray,
+    def subset(self, gas, points, split, acc: np.ndarray, du: np.ndarray,
                update: bool = True) -> None:
-        """The hydro forces of every pair with at least one particle in ``members`` (int
-        indices), both sides, into acc (N, 3) and du (N,) (hybrid.sph.forces.
-        hydro_subset_forces; the rest of the pairs' force is the full force minus this).
+        """The hydro forces of every pair with at least one of the Bridge's fast particles
+        (``split.members``, int indices), both sides, into acc (N, 3) and du (N,)
+        (hybrid.sph.forces.hydro_subset_forces; the rest of the pairs' force is the full
+        force minus this).
 
         With ``update`` the members' h, rho, Omega, div v, curl v (and zeta) and their EOS
         are first brought to the current positions and u, on the last tree refitted to the
         current positions (the others keep the values of the last full pass): the
         Bridge's coupling substeps. Without it, the state of the last full pass is used."""
+        members = split.members
         p = self.p
         if update:
             self._lists_valid = False  # positions and the members' h have moved on
@@ -227,9 +266,6 @@ class Hydro:
         """Global step: the smallest of particle_timesteps (Courant C h / v_sig, force
         C sqrt(h / |a|), energy C u / |du/dt| where du/dt < 0; C = sph.courant). ``acc`` is
         the acceleration the force limit sees (default gas.acc: hydro and self-gravity; the
-        driver adds the point masses' pull)."""
+        Bridge adds the point masses' pull)."""
         return float(self.particle_timesteps(gas, acc).min())
 
-    def energies(self, gas) -> tuple[float, float]:
-        v2 = np.einsum("ij,ij->i", gas.vel, gas.vel)
-        return float(0.5 * np.sum(gas.mass * v2)), float(np.sum(gas.mass * gas.u))

@@ -110,7 +110,7 @@ def place_star(scene, units):
                              f"{got:.5g}: they must agree to 1%")
     sph = scene.sph or SPHParams()
     if st.core_mass > 0:
-        from hybrid.sph.kernels import KERNEL_IDS
+        from hybrid.kernels import KERNEL_IDS
         from hybrid.stars.core import core_envelope
 
         # the gas around a softened point-mass core, in equilibrium with it
@@ -146,7 +146,7 @@ def build_star(scene, units, *, use_cache: bool = True, log=print):
             info = json.loads(f.attrs["info"])
         info["cached"] = str(path)
         return GasState(**arrays), profile, info
-    from hybrid.driver import relax
+    from hybrid.stars.relax import relax
 
     gas, info = relax(scene, gas, adiabat, log=log)
     info["relaxed"] = True

@@ -12,7 +12,7 @@ in hydrostatic equilibrium with itself and the softened core,
 
     dP/dr = -rho G [m_gas(r) + M_c f(r / 2 eps)] / r^2,    dm_gas/dr = 4 pi r^2 rho,
 
-(f the softened enclosed-mass fraction of hybrid.gravity.softening), integrated inwards from
+(f the softened enclosed-mass fraction of hybrid.kernels), integrated inwards from
 r_c with m_gas(r_c) = m(r_c) - M_c. r_c is found (by bisection) so that m_gas -> 0 at the
 centre. Outside r_c the gas plus the core have the profile's mass, so the envelope keeps its
 equilibrium; the core's kernel must fit inside r_c (2 eps <= r_c). The inner gas has constant
@@ -28,7 +28,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from hybrid.gravity.softening import force_factor
+from hybrid.kernels import force_factor
 from hybrid.scene import SceneError
 from hybrid.stars.profiles import Profile
 

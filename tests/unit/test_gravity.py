@@ -7,11 +7,10 @@ from scipy.integrate import quad
 
 from hybrid.gravity.direct import direct_gravity
 from hybrid.gravity.near import subset_near_gravity, switch
-from hybrid.gravity.softening import _f, _g, force_factor, potential_factor
 from hybrid.gravity.tree import tree_gravity
 from hybrid.sph.density import compute_density
-from hybrid.sph.kernels import w_unit
-from hybrid.sph.tree import build_tree
+from hybrid.kernels import _f, _g, force_factor, potential_factor, w_unit
+from hybrid.tree import build_tree
 
 
 @pytest.mark.parametrize("kid", [0, 1])
@@ -157,12 +156,16 @@ def test_relative_opening_criterion_converges_to_direct_summation():
     assert np.linalg.norm(a[k] - a0[k]) < 1e-12 * g0[k]
 
 
-def _stage(opening):
-    """A gravity stage without the net-force removal."""
-    from hybrid.gravity.stage import SelfGravity
+def _stage(opening, tree):
+    """A gravity stage without the net-force removal, walking ``tree`` (in a run the hydro
+    stage provides the tree and pair lists of its density pass)."""
+    from types import SimpleNamespace
+
+    from hybrid.gravity.self_gravity import SelfGravity
     from hybrid.scene import GravityParams
 
-    return SelfGravity(GravityParams(zero_net_force=False, opening=opening), 0)
+    neighbours = SimpleNamespace(tree=tree, pair_lists=lambda: None)
+    return SelfGravity(GravityParams(zero_net_force=False, opening=opening), 0, neighbours)
 
 
 def _gas(n):
@@ -174,26 +177,27 @@ def _gas(n):
 
 
 def test_gravity_stage_takes_the_first_reference_from_a_pass_by_angle():
-    stage, gas = _stage("relative"), _gas(3000)
+    gas = _gas(3000)
     pos, mass, h = gas.pos, gas.mass, gas.h
     tree = build_tree(pos)
+    stage = _stage("relative", tree)
     # no |a| yet: a pass by angle gives it, and the first pass is already relative
-    stage.compute(gas, tree)
+    stage.compute(gas)
     a_geo, _ = tree_gravity(tree, pos, mass, h, 0)
     g_geo = np.sqrt(np.einsum("ij,ij->i", a_geo, a_geo))
     a_rel, _ = tree_gravity(tree, pos, mass, h, 0, alpha=1e-3, a_ref=g_geo)
     assert np.array_equal(gas.acc, a_rel)
     assert not np.array_equal(a_rel, a_geo)
-    np.testing.assert_allclose(gas.g_ref, np.linalg.norm(a_rel, axis=1), rtol=1e-14)
+    np.testing.assert_allclose(stage.g_ref, np.linalg.norm(a_rel, axis=1), rtol=1e-14)
     # later passes compare with the last pass's |a|
-    g_ref = gas.g_ref.copy()
+    g_ref = stage.g_ref.copy()
     gas.acc[:] = 0.0
-    stage.compute(gas, tree)
+    stage.compute(gas)
     a2, _ = tree_gravity(tree, pos, mass, h, 0, alpha=1e-3, a_ref=g_ref)
     assert np.array_equal(gas.acc, a2)
     # geometric: by angle throughout
     gas.acc[:] = 0.0
-    _stage("geometric").compute(gas, tree)  # the default
+    _stage("geometric", tree).compute(gas)  # the default
     assert np.array_equal(gas.acc, a_geo)
 
 
@@ -203,20 +207,22 @@ def test_relative_criterion_energy_comes_from_a_pass_by_angle(scenes_dir):
     # direct summation than the relative pass's own potential
     import hybrid
 
-    stage, gas = _stage("relative"), _gas(8000)
+    gas = _gas(8000)
     pos, mass, h = gas.pos, gas.mass, gas.h
     tree = build_tree(pos)
-    stage.compute(gas, tree)
+    stage = _stage("relative", tree)
+    stage.compute(gas)
     _, p_geo = tree_gravity(tree, pos, mass, h, 0)
     _, p0 = direct_gravity(pos, mass, h, 0)
     e_direct, e_geo = 0.5 * np.sum(mass * p0), 0.5 * np.sum(mass * p_geo)
-    assert stage.energy(gas, tree) == e_geo
-    assert stage.energy(gas) == 0.5 * np.sum(mass * gas.pot)  # no tree: the last pass's
-    assert abs(e_geo - e_direct) < abs(stage.energy(gas) - e_direct)
+    assert stage.energy(gas) == e_geo
+    e_last = stage.last_pass_energy(gas)
+    assert e_last == 0.5 * np.sum(mass * gas.pot)  # the relative pass's own potential
+    assert abs(e_geo - e_direct) < abs(e_last - e_direct)
     # geometric: the pass's own potential, no extra walk
-    geo = _stage("geometric")
-    geo.compute(gas, tree)
-    assert geo.energy(gas, tree) == 0.5 * np.sum(mass * gas.pot) == e_geo
+    geo = _stage("geometric", tree)
+    geo.compute(gas)
+    assert geo.energy(gas) == 0.5 * np.sum(mass * gas.pot) == e_geo
     # the driver's diagnostic does this on the tree and pair lists of the last full pass
     scene = hybrid.Scene.from_toml(scenes_dir / "star.toml", [
         "star.n_particles=2000", "star.relax=false", "gravity.opening=relative"])

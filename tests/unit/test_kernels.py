@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from hybrid.sph.kernels import KERNEL_IDS, kernel_dwdr, kernel_w, kernel_w_dwdr_dwdh
+from hybrid.kernels import KERNEL_IDS, kernel_dwdr, kernel_w, kernel_w_dwdr_dwdh
 
 
 @pytest.mark.parametrize("name", list(KERNEL_IDS))

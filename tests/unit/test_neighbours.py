@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from hybrid.sph.neighbours import neighbour_lists
-from hybrid.sph.tree import build_tree
+from hybrid.tree import neighbour_lists
+from hybrid.tree import build_tree
 
 
 def _brute(pos, radius, box, symmetric):
@@ -58,7 +58,7 @@ def test_tree_leaves_partition_particles():
 
 def test_gravity_groups_partition_particles():
     # the walk groups: the largest nodes of <= GROUP particles, every particle in one
-    from hybrid.sph.tree import GROUP
+    from hybrid.tree import GROUP
 
     rng = np.random.default_rng(0)
     t = build_tree(_star_like(5000, rng))
@@ -77,7 +77,7 @@ def test_gravity_groups_partition_particles():
 
 
 def test_refitted_tree_finds_the_same_neighbours():
-    from hybrid.sph.tree import refit_tree
+    from hybrid.tree import refit_tree
 
     rng = np.random.default_rng(4)
     pos = rng.normal(size=(800, 3))

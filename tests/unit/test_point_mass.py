@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from hybrid.gravity.point_mass import point_mass_forces, point_mass_timestep
-from hybrid.sph.kernels import KERNEL_IDS
+from hybrid.kernels import KERNEL_IDS
 
 
 def _setup(n=3000, seed=2):

@@ -62,28 +62,31 @@ def test_bad_input_names_the_key(data, key):
     assert "\n" not in str(err.value)
 
 
-def test_stage_list_switches_physics_by_name():
-    orbit_only = scene_from_dict(ENCOUNTER)
-    assert [s.name for s in orbit_only.stages()] == ["nbody.ias15"]
-    gas = scene_from_dict({**ENCOUNTER, "star": {"point_mass": False},
-                           "gravity": {"self_gravity": False}})
-    names = [s.name for s in gas.stages()]
-    assert "sph.forces" in names and "gravity.point_mass" in names
-    assert "gravity.tree" not in names  # self-gravity off: no tree stage at all
-    assert not any(n.startswith("bh.") for n in names)  # no [accretion]: no BH pass
+def test_split_keys_live_in_timestep_with_the_same_defaults_everywhere():
+    """The Bridge's split acts on every point mass: its keys are in [timestep], always
+    present, with one set of defaults whether or not there is a [bh] (a star with only its
+    point-mass core used proximity_factor 1.0 while a scene with a BH used 0.25)."""
+    from hybrid.scene import TimestepParams
+
+    with_bh = scene_from_dict(ENCOUNTER)
+    core_only = scene_from_dict({"initial": {"kind": "star"}, "gravity": {},
+                                 "star": {"core_mass": 1.0, "core_softening": 0.5}})
+    assert with_bh.timestep == core_only.timestep == TimestepParams()
+    assert with_bh.timestep.proximity_factor == 0.25
+    assert "timestep" in core_only.to_dict()
+    for key in ("proximity_factor", "subcycle", "subcycle_fraction", "substep_factor"):
+        assert not hasattr(with_bh.bh, key)
+    # the old spelling is told where the key went
+    with pytest.raises(SceneError) as err:
+        scene_from_dict({**ENCOUNTER, "bh": {"subcycle": False}})
+    assert err.value.key == "bh.subcycle" and "timestep.subcycle" in str(err.value)
 
 
-def test_off_physics_is_absent_from_the_coupled_stage_list(scenes_dir):
-    thesis = Scene.from_toml(scenes_dir / "thesis.toml")
-    names = [s.name for s in thesis.stages()]
-    assert names == ["sph.density", "eos.ideal_radiation", "sph.forces", "gravity.tree",
-                     "gravity.point_mass", "sph.timestep", "nbody.ias15"]
-    # accretion.model = "none" is no BH pass at all, as an absent [accretion] section
-    no_acc = Scene.from_toml(scenes_dir / "thesis.toml", ["accretion.model=none"])
-    assert [s.name for s in no_acc.stages()] == names
-    # no [bh]: a gas-only star, no coupling and no REBOUND
-    star = Scene.from_toml(scenes_dir / "star.toml")
-    assert not any(s.slot in ("coupling", "nbody", "bh") for s in star.stages())
-    # a point-mass core brings the coupling and REBOUND back
-    core = Scene.from_toml(scenes_dir / "star.toml", ["star.core_mass=1", "star.core_softening=0.5"])
-    assert {"coupling", "nbody"} <= {s.slot for s in core.stages()}
+def test_initial_kinds_come_from_one_table():
+    import hybrid.initial
+    from hybrid.scene import INITIAL_KINDS, InitialParams
+    from dataclasses import fields
+
+    kind = next(f for f in fields(InitialParams) if f.name == "kind")
+    assert kind.metadata["choices"] == tuple(INITIAL_KINDS)
+    assert set(hybrid.initial._BUILDERS) == set(INITIAL_KINDS)

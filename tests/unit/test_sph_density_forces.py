@@ -1,5 +1,6 @@
 """SPH density (h-rho, grad-h, limited h) and forces (conservation, pressure gradient)."""
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -122,7 +123,7 @@ def test_subset_pair_forces_split_the_full_forces(self_gravity):
     full_acc, full_du = gas.acc.copy(), gas.du.copy()
     m = _members(gas)
     acc, du = np.empty_like(gas.acc), np.empty(gas.n)
-    hy.subset(gas, m, acc, du, update=False)
+    hy.subset(gas, None, SimpleNamespace(members=m), acc, du, update=False)
     # the members' totals are the full pass's to round-off (pairs of two members are summed
     # once, so in another order than the full pass's; measured ~2e-16 of the largest term)
     np.testing.assert_allclose(acc[m], full_acc[m], rtol=0, atol=1e-14 * np.abs(full_acc).max())
@@ -152,7 +153,7 @@ def test_subset_pair_forces_split_the_full_forces(self_gravity):
 def _walk_forces(gas, hy):
     """The tree-walk force pass (each particle its own side of its pairs) on gas's state."""
     from hybrid.sph.forces import hydro_forces
-    from hybrid.sph.tree import build_tree
+    from hybrid.tree import build_tree
     acc, du, vsig = np.empty_like(gas.acc), np.empty(gas.n), np.empty(gas.n)
     p = hy.p
     hydro_forces(build_tree(gas.pos), gas.pos, gas.vel, gas.mass, gas.h, gas.rho, gas.omega,
@@ -221,7 +222,7 @@ def test_subset_update_refits_and_matches_a_full_pass():
     gas.pos += 0.02 * np.random.default_rng(2).normal(size=gas.pos.shape)
     h_before = gas.h.copy()
     acc, du = np.empty_like(gas.acc), np.empty(gas.n)
-    hy.subset(gas, m, acc, du)
+    hy.subset(gas, None, SimpleNamespace(members=m), acc, du)
     others = np.setdiff1d(np.arange(gas.n), m)
     assert np.array_equal(gas.h[others], h_before[others]), "only the members are updated"
     ref = gas.copy()
@@ -234,7 +235,7 @@ def test_subset_update_refits_and_matches_a_full_pass():
     ref2 = gas.copy()
     hy2 = Hydro(SPHParams(n_neighbours=64), None, get_units("iau"))
     from hybrid.sph.forces import hydro_forces
-    from hybrid.sph.tree import build_tree
+    from hybrid.tree import build_tree
     hydro_forces(build_tree(ref2.pos), ref2.pos, ref2.vel, ref2.mass, ref2.h, ref2.rho,
                  ref2.omega, ref2.pressure, ref2.cs, ref2.divv, ref2.curlv, np.zeros(3),
                  hy2.kid, 1.0, 2.0, True, 0, ref2.acc, ref2.du, np.empty(ref2.n))

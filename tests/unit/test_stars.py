@@ -87,7 +87,7 @@ def test_adiabat_reproduces_the_profile_pressure_with_radiation():
 
 
 def test_core_envelope_is_in_equilibrium_with_the_softened_core():
-    from hybrid.gravity.softening import force_factor
+    from hybrid.kernels import force_factor
     from hybrid.stars.core import GAMMA_INNER, core_envelope
 
     prof = polytrope_profile(3.0, 8.0, 3.821)

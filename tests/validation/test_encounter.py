@@ -96,7 +96,7 @@ def test_step_floor_stops_with_a_crash_snapshot(scenes_dir, tmp_path):
 @pytest.mark.slow
 def test_substeps_cut_the_cost_of_gas_deep_in_the_bh_well(scenes_dir):
     # The BH starts inside the star: the gas around it needs steps ~10x shorter than the
-    # rest. With bh.subcycle the coupling, that gas's hydro pairs and the near field of its
+    # rest. With timestep.subcycle the coupling, that gas's hydro pairs and the near field of its
     # self-gravity take the short substeps and everything else the SPH step; the full force
     # evaluations (steps) drop several-fold while energy stays as well conserved and
     # momentum exact.
@@ -105,7 +105,7 @@ def test_substeps_cut_the_cost_of_gas_deep_in_the_bh_well(scenes_dir):
             "output.checkpoint_dt=1000"]
     runs = {}
     for sub in ("true", "false"):
-        scene = hybrid.Scene.from_toml(scenes_dir / "thesis.toml", sets + [f"bh.subcycle={sub}"])
+        scene = hybrid.Scene.from_toml(scenes_dir / "thesis.toml", sets + [f"timestep.subcycle={sub}"])
         sim = hybrid.Simulation(scene).run()
         runs[sub] = (sim, _check_stable(sim, energy_tol=1.2e-3))
     (on, de_on), (off, de_off) = runs["true"], runs["false"]

@@ -6,12 +6,17 @@ Run at N = 1000 to keep the suite short (the relaxed star is cached in the test 
 own cache, tests/conftest.py). Figures at N = 1e4, including the density error against
 the profile, come from benchmarks/star_relax.py (docs/performance.md).
 
-Measured 2026-12-16 at 093a9b7 (N = 1000; relaxed radii against the profile's, their
-change over 10 t_dyn, max |dE/E|), each bound below 2-3x its figure:
+Measured 2026-12-16 (N = 1000; relaxed radii against the profile's, their change over
+10 t_dyn, max |dE/E|), each bound at 2-3x its figure:
 
-    polytrope  r50, r90 +3.3%, +3.7%   change +0.78%, +0.17%   |dE/E| 2.8e-5
-    twin       r50, r90 +4.5%, +3.5%   change +0.42%, +0.56%   |dE/E| 5.3e-5
-    core       r50, r90 +2.8%, +2.7%   change +0.81%, +1.41%   |dE/E| 1.1e-5
+    polytrope  r50, r90 +3.3%, +3.7%   change +0.78%, +0.17%   |dE/E| 2.8e-5   (093a9b7)
+    twin       r50, r90 +4.5%, +3.5%   change +0.42%, +0.56%   |dE/E| 5.3e-5   (093a9b7)
+    core       r50, r90 +2.8%, +2.7%   change +0.71%, +1.42%   |dE/E| 7.0e-5
+
+The core's figures are with the [timestep] defaults every scene now shares
+(timestep.proximity_factor 0.25: the gas around the core is split onto substeps, 1210
+steps); with the 1.0 a scene without a BH had before (093a9b7): 1370 steps, change
++0.81%, +1.41%, |dE/E| 1.1e-5.
 
 (the relaxed star is wider than the profile: the SPH kernel smooths its surface over 2h).
 """
@@ -32,7 +37,7 @@ def _mass_radii(gas, fractions):
 
 # source -> (relaxed radii above the profile's by at most, change over 10 t_dyn, |dE/E|)
 BOUNDS = {"polytrope": (0.075, 0.02, 7e-5), "twin": (0.09, 0.015, 1.5e-4),
-          "core": (0.06, 0.02, 3e-5)}
+          "core": (0.06, 0.035, 1.5e-4)}
 
 
 @pytest.mark.slow

@@ -24,7 +24,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from hybrid.sph.tree import Tree, node_hmax
+from hybrid.tree.kdtree import Tree, node_hmax
 
 __all__ = ["neighbour_lists", "periodic_delta", "point_node_dist2", "leaf_candidates",
            "box_candidates", "gather", "gather_box", "leaf_nodes", "CHUNK_LEAVES"]

@@ -1,0 +1,191 @@
+"""The smoothing kernel and its gravitational counterpart: the SPH kernels W and the
+softened gravity of a mass spread by W (Price & Monaghan 2007, sec. 2).
+
+Support 2h (StarSmasher / thesis convention). With s = r / H on the unit support H = 2h,
+W(r, h) = w(s) / H^3. Two kernels share one interface, chosen by ``KERNEL_IDS[name]`` (an
+integer argument, not a global, so numba compiles one function for both):
+
+* 0, Wendland C4 (Wendland 1995; Dehnen & Aly 2012, Table 1):
+  w(s) = (1 - s)^6 (1 + 6 s + 35/3 s^2), sigma = 495 / (32 pi) on support H = 2h;
+* 1, cubic spline M4 (Monaghan & Lattanzio 1985):
+  w(s) = 1 - 6 s^2 + 6 s^3 (s < 1/2), 2 (1 - s)^3 (s < 1), sigma = 8 / pi on support H = 2h.
+
+The kernel functions return W [1/length^3], dW/dr (divide by r for the gradient's radial
+factor) and dW/dh (for the grad-h terms, Springel & Hernquist 2002 eq. 6).
+
+Softening: a particle is a mass m spread as m W(r, h). The enclosed mass fraction and the
+potential are
+
+    f(s) = 4 pi int_0^s w(t) t^2 dt,                   a(r) = -G m f(s) r_vec / r^3,
+    g(s) = f(s) / s + 4 pi int_s^1 w(t) t dt,          phi(r) = -G m g(s) / H,
+
+with f = 1 and g = 1/s (Newtonian) for s >= 1; the polynomials below are those integrals
+done exactly for the two kernels (checked against quadrature in tests/unit/test_kernels.py).
+A pair i, j uses the mean of the two particles' kernels, phi_ij = (phi(r, h_i) +
+phi(r, h_j)) / 2 (``pair_force_factor``, ``pair_potential_factor``), so forces are
+antisymmetric (Price & Monaghan 2007 eq. 13). Point masses are softened the same way with
+their softening length as h.
+
+Both sph/ (the density pass's softening grad-h term) and gravity/ import this module; it
+imports nothing of hybrid.
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+__all__ = ["KERNEL_IDS", "kernel_w", "kernel_dwdr", "kernel_w_dwdr_dwdh", "w_unit",
+           "dw_unit", "kernel_w_np", "force_factor", "potential_factor", "dphi_dh",
+           "pair_force_factor", "pair_potential_factor"]
+
+KERNEL_IDS = {"wendland_c4": 0, "cubic_spline": 1}
+
+_SIGMA_WC4 = 495.0 / (32.0 * math.pi)
+_SIGMA_M4 = 8.0 / math.pi
+
+
+@nb.njit(cache=True, inline="always")
+def w_unit(s: float, kid: int) -> float:
+    """Normalised kernel on unit support: W = w_unit(r / H) / H^3, H = 2h."""
+    if s >= 1.0:
+        return 0.0
+    if kid == 0:
+        t = 1.0 - s
+        t2 = t * t
+        return _SIGMA_WC4 * t2 * t2 * t2 * (1.0 + 6.0 * s + 35.0 / 3.0 * s * s)
+    if s < 0.5:
+        return _SIGMA_M4 * (1.0 - 6.0 * s * s + 6.0 * s * s * s)
+    t = 1.0 - s
+    return _SIGMA_M4 * 2.0 * t * t * t
+
+
+@nb.njit(cache=True, inline="always")
+def dw_unit(s: float, kid: int) -> float:
+    """d w_unit / d s."""
+    if s >= 1.0:
+        return 0.0
+    if kid == 0:
+        t = 1.0 - s
+        t2 = t * t
+        t5 = t2 * t2 * t
+        # d/ds [(1-s)^6 (1 + 6s + 35/3 s^2)] = -56/3 s (1-s)^5 (1 + 5 s)
+        return _SIGMA_WC4 * (-56.0 / 3.0) * s * t5 * (1.0 + 5.0 * s)
+    if s < 0.5:
+        return _SIGMA_M4 * (-12.0 * s + 18.0 * s * s)
+    t = 1.0 - s
+    return _SIGMA_M4 * (-6.0 * t * t)
+
+
+@nb.njit(cache=True, inline="always")
+def kernel_w(r: float, h: float, kid: int) -> float:
+    """W(r, h), support 2h [1/length^3]."""
+    big_h = 2.0 * h
+    return w_unit(r / big_h, kid) / (big_h * big_h * big_h)
+
+
+@nb.njit(cache=True, inline="always")
+def kernel_dwdr(r: float, h: float, kid: int) -> float:
+    """dW/dr (r, h)."""
+    big_h = 2.0 * h
+    return dw_unit(r / big_h, kid) / (big_h * big_h * big_h * big_h)
+
+
+@nb.njit(cache=True, inline="always")
+def kernel_w_dwdr_dwdh(r: float, h: float, kid: int):
+    """(W, dW/dr, dW/dh) at (r, h); dW/dh = -(3 W + r dW/dr) / h."""
+    big_h = 2.0 * h
+    s = r / big_h
+    inv_h3 = 1.0 / (big_h * big_h * big_h)
+    w = w_unit(s, kid) * inv_h3
+    dwdr = dw_unit(s, kid) * inv_h3 / big_h
+    return w, dwdr, -(3.0 * w + r * dwdr) / h
+
+
+@nb.njit(cache=True)
+def kernel_w_np(r, h, kid):
+    """W(r_k, h) over an array of radii (set-ups and analysis, not the hot loops)."""
+    out = np.empty(r.shape[0])
+    for k in range(r.shape[0]):
+        out[k] = kernel_w(r[k], h, kid)
+    return out
+
+
+# -- gravitational softening ------------------------------------------------------------
+@nb.njit(cache=True, inline="always")
+def _f(s: float, kid: int) -> float:
+    """Enclosed mass fraction f(s), 0 <= s < 1."""
+    s2 = s * s
+    s3 = s2 * s
+    if kid == 0:  # Wendland C4
+        s4 = s2 * s2
+        return s3 * (165.0 / 8.0 + s2 * (-231.0 / 2.0 + s2 * (2475.0 / 4.0 + s * (
+            -1155.0 + s * (1925.0 / 2.0 + s * (-396.0 + s * 525.0 / 8.0))))))
+    if s < 0.5:  # cubic spline M4
+        return s3 * (32.0 / 3.0 + s2 * (-192.0 / 5.0 + 32.0 * s))
+    return (-1.0 / 15.0 + s3 * (64.0 / 3.0 + s * (-48.0 + s * (192.0 / 5.0
+                                                                 - 32.0 / 3.0 * s))))
+
+
+@nb.njit(cache=True, inline="always")
+def _g(s: float, kid: int) -> float:
+    """Potential shape g(s), 0 <= s < 1 (phi = -G m g / H)."""
+    s2 = s * s
+    if kid == 0:
+        return (55.0 / 16.0 + s2 * (-165.0 / 16.0 + s2 * (231.0 / 8.0 + s2 * (
+            -825.0 / 8.0 + s * (165.0 + s * (-1925.0 / 16.0 + s * (44.0 - s * 105.0
+                                                                    / 16.0)))))))
+    if s < 0.5:
+        return 14.0 / 5.0 + s2 * (-16.0 / 3.0 + s2 * (48.0 / 5.0 - 32.0 / 5.0 * s))
+    return (16.0 / 5.0 - 1.0 / (15.0 * s) + s2 * (-32.0 / 3.0 + s * (16.0 + s * (
+        -48.0 / 5.0 + 32.0 / 15.0 * s))))
+
+
+@nb.njit(cache=True, inline="always")
+def force_factor(r: float, h: float, kid: int) -> float:
+    """F(r, h) with a = -G m F r_vec: f(r / 2h) / r^3 inside the kernel, 1 / r^3 outside."""
+    big_h = 2.0 * h
+    if r >= big_h:
+        return 1.0 / (r * r * r)
+    s = r / big_h
+    if s < 1e-6:
+        # f(s) / r^3 -> f'''(0)/6 / H^3 (finite at the centre)
+        lead = 165.0 / 8.0 if kid == 0 else 32.0 / 3.0
+        return lead / (big_h * big_h * big_h)
+    return _f(s, kid) / (r * r * r)
+
+
+@nb.njit(cache=True, inline="always")
+def potential_factor(r: float, h: float, kid: int) -> float:
+    """P(r, h) with phi = -G m P: g(r / 2h) / 2h inside the kernel, 1 / r outside."""
+    big_h = 2.0 * h
+    if r >= big_h:
+        return 1.0 / r
+    return _g(r / big_h, kid) / big_h
+
+
+@nb.njit(cache=True, inline="always")
+def dphi_dh(r: float, h: float, kid: int) -> float:
+    """d phi / dh of the kernel potential phi(r, h) = -P(r, h) (per unit G m):
+    (2 / H^2) (g(s) - f(s) / s) inside the kernel (using g' = -f / s^2), 0 outside. Enters
+    zeta_i of the energy-conserving softening terms (Price & Monaghan 2007 eqs. 26-27)."""
+    big_h = 2.0 * h
+    if r >= big_h:
+        return 0.0
+    s = r / big_h
+    fs = _f(s, kid) / s if s > 0.0 else 0.0
+    return 2.0 / (big_h * big_h) * (_g(s, kid) - fs)
+
+
+@nb.njit(cache=True, inline="always")
+def pair_force_factor(r: float, h_i: float, h_j: float, kid: int) -> float:
+    """The symmetric pair force factor (F(r, h_i) + F(r, h_j)) / 2, a_i = -G m_j F_ij r_ij
+    (Price & Monaghan 2007 eq. 13)."""
+    return 0.5 * (force_factor(r, h_i, kid) + force_factor(r, h_j, kid))
+
+
+@nb.njit(cache=True, inline="always")
+def pair_potential_factor(r: float, h_i: float, h_j: float, kid: int) -> float:
+    """The symmetric pair potential factor (P(r, h_i) + P(r, h_j)) / 2, phi_i = -G m_j P_ij."""
+    return 0.5 * (potential_factor(r, h_i, kid) + potential_factor(r, h_j, kid))

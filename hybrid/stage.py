@@ -1,0 +1,82 @@
+"""The protocol every physics stage of a step follows.
+
+A stage is one physics effect of a step (hydrodynamics, self-gravity, gas <-> point-mass
+gravity, and next the BH's accretion feedback), built once from its scene section by
+hybrid.pipeline.build_stages. A section that is absent builds no stage, so physics that is
+off costs nothing. The driver (hybrid.driver) and the Bridge (hybrid.bridge) talk to every
+stage through the methods below; a stage implements the ones it needs and inherits the
+empty defaults for the rest (SWIFT's no-op scheme, REBOUND's unset hooks).
+
+Levels (the r-RESPA split of hybrid.bridge):
+
+* ``"slow"``: ``compute`` writes (the first slow stage) or adds to gas.acc and gas.du, once
+  per step at the full force evaluation; the Bridge takes the part of its pair forces that
+  involves the fast particles (``subset``) onto the coupling substeps;
+* ``"fast"``: ``compute`` fills the stage's own derivatives after every coupling substep and
+  ``kick`` applies them over a half substep (gas <-> point-mass gravity; the accretion
+  feedback on the BH);
+* ``"nbody"``: the point masses' own integrator (REBOUND IAS15, hybrid.nbody).
+
+Arguments: ``gas`` is the hybrid.state.GasState, ``points`` the hybrid.nbody.PointMasses (or
+None); all in code units (hybrid.units).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["Stage", "LEVELS"]
+
+LEVELS = ("slow", "fast", "nbody")
+
+
+class Stage:
+    """One physics effect of a step (see the module docstring)."""
+
+    #: dotted name, as ``hybrid info`` prints it ("sph.hydro", "gravity.tree")
+    name: str = ""
+    #: "slow", "fast" or "nbody"
+    level: str = ""
+    #: names of the per-particle arrays the stage keeps between calls (attributes, None
+    #: until first computed): permuted with the gas (``reorder``) and written to checkpoints
+    ARRAYS: tuple[str, ...] = ()
+
+    def describe(self) -> str:
+        """One line: what this stage does with which settings."""
+        return self.name
+
+    def references(self) -> tuple[str, ...]:
+        """The papers (with equation numbers) this stage implements."""
+        return ()
+
+    def compute(self, gas, points) -> None:
+        """Its accelerations and du/dt at the current positions, velocities and u."""
+
+    def kick(self, gas, points, dt: float) -> None:
+        """Fast stages: apply the derivatives of the last ``compute`` over dt."""
+
+    def subset(self, gas, points, split, acc, du, update: bool = True) -> None:
+        """Slow stages: add to acc (N, 3) and du (N,) the part of this stage's forces that
+        the Bridge's fast particles (``split.members``, hybrid.bridge.SplitState) take onto
+        the substeps; ``update``: bring what the members' part depends on up to date first
+        (their density on a substep), else use the state of the last ``compute``."""
+
+    def energy(self, gas, points) -> float:
+        """Its potential energy at the current state [E_unit] (0 for none)."""
+        return 0.0
+
+    def columns(self, gas, points, row: dict) -> None:
+        """Fill its diagnostics columns (hybrid.io.diagnostics.COLUMNS) in row."""
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The per-particle arrays of ``ARRAYS`` that exist, by name."""
+        out = {}
+        for name in self.ARRAYS:
+            a = getattr(self, name)
+            if a is not None:
+                out[name] = a
+        return out
+
+    def reorder(self, order) -> None:
+        """Permute the per-particle arrays the stage keeps (the gas was sorted by order)."""
+        for name, a in self.arrays().items():
+            setattr(self, name, np.ascontiguousarray(a[order]))
