@@ -189,9 +189,13 @@ def _multipole(dx, dy, dz, m, qxx, qxy, qxz, qyy, qyz, qzz):
 
 @nb.njit(cache=True, inline="always")
 def _node_multipole(x, y, z, node, mn, com, quad, quadrupole):
-    """_multipole of node at (x, y, z), summed in another order: the per-particle
-    refinement's own copy, kept because its sums are part of the results the code is checked
-    against bit for bit (tests/unit/test_gravity.py compares both with direct summation)."""
+    """_multipole of node at (x, y, z), the same terms summed in another order: the
+    per-particle refinement's copy. Every run's first force pass walks without pair lists
+    (the lists' rows start too short), and under fastmath merging this into _multipole
+    changed that pass's forces by 1.5e-15 (relative, measured 2026-12-16), which grew to
+    1.2e-13 in the thesis run to t = 10 and 8e-13 in the star run to 10 t_dyn: the copy
+    stays while runs must reproduce earlier versions to the bit.
+    tests/unit/test_gravity.py checks that the two agree to round-off."""
     dx = x - com[node, 0]
     dy = y - com[node, 1]
     dz = z - com[node, 2]

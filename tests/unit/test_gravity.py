@@ -348,3 +348,23 @@ def test_near_field_gravity_refuses_a_member_without_radius():
     with pytest.raises(ValueError, match="switching radius"):
         subset_near_gravity(build_tree(pos), np.array([3, 4]), np.zeros(50), pos,
                             np.ones(50), np.full(50, 0.1), 0, np.zeros((50, 3)))
+
+
+def test_the_refinement_multipole_is_the_far_field_multipole():
+    """The walk's two copies of the multipole sum (the far field's and the per-particle
+    refinement's, hybrid.gravity.tree) give the same field to round-off."""
+    from hybrid.gravity.tree import _multipole, _node_multipole, node_moments
+
+    pos, mass, h = _star_like(2000)
+    tree = build_tree(pos)
+    mn, com, quad, _, _ = node_moments(pos, mass, h, tree.perm, tree.start, tree.end,
+                                       tree.left, tree.right, tree.lo, tree.hi)
+    rng = np.random.default_rng(3)
+    for node in rng.choice(tree.n_nodes, 50, replace=False):
+        x = com[node] + rng.normal(0.0, 5.0, 3)
+        a = np.array(_node_multipole(x[0], x[1], x[2], node, mn, com, quad, True))
+        b = np.array(_multipole(*(x - com[node]), mn[node], *quad[node]))
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-15 * np.abs(a).max())
+        mono = np.array(_node_multipole(x[0], x[1], x[2], node, mn, com, quad, False))
+        np.testing.assert_allclose(mono, _multipole(*(x - com[node]), mn[node], *np.zeros(6)),
+                                   rtol=1e-14)
