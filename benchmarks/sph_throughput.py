@@ -19,8 +19,7 @@ import numpy as np
 import hybrid
 from hybrid.sph.density import compute_density
 from hybrid.sph.forces import hydro_forces
-from hybrid.tree import neighbour_lists
-from hybrid.tree import build_tree
+from hybrid.tree import build_tree, neighbour_lists
 
 SCENES = Path(__file__).resolve().parent.parent / "data" / "scenes"
 
