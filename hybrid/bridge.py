@@ -158,7 +158,7 @@ class Bridge:
         if k_max > 0:
             # with the split on, a global step too gives the gas deep in a well the
             # substeps' limit: with d.min() that gas stepped 4x longer whenever no split
-            # paid, and the energy drifted (docs/scenes.md)
+            # paid, and the energy drifted (docs/log/2026-12-14-scenes.md)
             d_glob = d_sub
             # the k_max + 1 shortest limits, sorted; leaving out the k shortest makes the
             # step part[k] and costs k fast particles' pair sums on substeps of d_sub

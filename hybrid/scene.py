@@ -3,10 +3,10 @@
 A scene is a set of sections, one dataclass each ([run], [units], [initial], [star], [bh],
 [orbit], [sph], [eos], [gravity], [timestep], [accretion], [output]); see docs/scenes.md and
 DESIGN.md "Scene keys". A section that is absent switches its physics off ([run], [units],
-[initial], [timestep] and [output] are always there, with their defaults). Scenes are loaded from TOML,
-built in Python, overridden by ``section.key=value`` strings (the CLI's ``--set``), and written
-back fully resolved (every key of every present section, defaults filled in), so that a run
-directory's ``scene.toml`` reproduces the run.
+[initial], [timestep] and [output] are always there, with their defaults). Scenes are loaded
+from TOML, built in Python, overridden by ``section.key=value`` strings (the CLI's
+``--set``), and written back fully resolved (every key of every present section, defaults
+filled in), so that a run directory's ``scene.toml`` reproduces the run.
 
 Every bad input raises :class:`SceneError` naming the key and the allowed range; nothing is
 written before a scene has validated.

@@ -20,7 +20,7 @@ def _under_ci() -> bool:
 
 @pytest.fixture(scope="session", autouse=True)
 def session_star_cache(tmp_path_factory):
-    """Relaxed stars of this test session only: each distinct star is relaxed once per
+    """Relaxed stars of this test session only: each distinct star is relaxed once per test
     session, so a change to the relaxation or the hydro is tested on stars it made, never
     answered from a warm ~/.cache/hybrid. Subprocesses of the tests inherit it."""
     old = os.environ.get("HYBRID_CACHE")

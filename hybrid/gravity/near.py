@@ -18,7 +18,7 @@ part (the far field, and the tree's error) on the long step (hybrid.bridge).
 Why: gas orbiting deep inside a point mass's softening takes the coupling substeps, but its
 self-gravity (from the gas orbiting with it) changes along that orbit; kicked only on the long
 step it was sampled ~1.4 rad of orbit apart, and the energy drifted (2e-4 of E per 0.3
-t_unit on the thesis scene's late cloud, docs/scenes.md).
+t_unit on the thesis scene's late cloud, docs/log/2026-12-14-performance.md).
 
 The members are split into a fixed number of work items (hybrid.parallel.SUBSET_ITEMS), each
 summing into its own arrays, added in item order: the result does not depend on the number

@@ -109,9 +109,9 @@ class SelfGravity(Stage):
         the relative criterion bounds each node's force error against alpha |a|, not its
         potential error, so far nodes (small forces, large potentials) are accepted early
         and its E_pot is ~5x less accurate than the geometric pass's (2.2e-5 against 4.7e-6
-        of E on the thesis star; docs/scenes.md). The energy diagnostic would show that
-        error as drift; one extra walk per diagnostics row makes it as trustworthy as with
-        the geometric criterion."""
+        of E on the thesis star; docs/log/2026-12-14-scenes.md). The energy diagnostic would
+        show that error as drift; one extra walk per diagnostics row makes it as trustworthy
+        as with the geometric criterion."""
         tree = self.hydro.tree
         if self.p.method == "tree" and self.p.opening == "relative" and tree is not None:
             _, pot = tree_gravity(tree, gas.pos, gas.mass, gas.h, self.kid,

@@ -7,9 +7,9 @@ distance from the centre of mass to a corner of the node's box.
 
 The walk is done once per group (Barnes 1990): the largest nodes of <= GROUP = 2 LEAF
 particles (hybrid.tree; ~20 on average, which is faster and more accurate than walking
-each leaf, docs/performance.md). A node is accepted for the whole group when it passes the
-opening criterion (below) at d_min, the distance from its centre of mass to the group's
-box. Softening, two ways:
+each leaf, docs/log/2026-12-14-performance.md). A node is accepted for the whole group when
+it passes the opening criterion (below) at d_min, the distance from its centre of mass to
+the group's box. Softening, two ways:
 
 * a node is accepted only if d_min also exceeds both kernel radii 2 h_max (the group's and
   the node's). A pair at (1 - theta) d_min < r_ij < d_min within a kernel can still sit in
@@ -477,7 +477,7 @@ def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: b
     (_soft_pairs; Phantom adds the short-range softening in its SPH neighbour loop the same
     way). Otherwise each near pair tests the softening itself. Thesis star, N = 2e4, cubic
     spline with 40 neighbours, theta 0.5, two threads: 52.6 against 69.2 ms, median force
-    error 3.5e-4 against 5.7e-4 (docs/performance.md)."""
+    error 3.5e-4 against 5.7e-4 (docs/log/2026-12-14-performance.md)."""
     pos = np.ascontiguousarray(pos, np.float64)
     mass = np.ascontiguousarray(mass, np.float64)
     h = np.ascontiguousarray(h, np.float64)

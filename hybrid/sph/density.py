@@ -35,8 +35,8 @@ _TOL = 1e-6
 # (the Courant limit), and the few particles whose h outgrows it are redone alone. 1.05
 # instead of 1.1 gathers 13% fewer candidates: density pass 115 -> 104 ms (thesis scene,
 # N = 2e4, C4 with 128 neighbours), 448 -> 417 ms (Sedov 97k, C4 128), unchanged with the
-# cubic spline at 58 neighbours (benchmarks/coupled_step.py, sph_throughput.py, sixth
-# session, interleaved medians).
+# cubic spline at 58 neighbours (benchmarks/coupled_step.py, sph_throughput.py, at 4ec3ae2,
+# interleaved medians).
 _MARGIN = 1.05
 
 
@@ -132,7 +132,8 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
             cand, nc = gather(leaf, reach, False, dummy, left, right, lo, hi, box, cand, stack)
             # room for every candidate of the leaf, so that no particle's loop below has to
             # grow (reassign) the buffers: with the reassignment inside those loops (almost
-            # never taken) the distance tests ran ~2x slower (measured, docs/performance.md)
+            # never taken) the distance tests ran ~2x slower (measured,
+            # docs/log/2026-12-14-performance.md)
             n_cand = 0
             for q in range(nc):
                 n_cand += end[cand[q]] - start[cand[q]]

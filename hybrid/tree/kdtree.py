@@ -27,7 +27,8 @@ LEAF = 12
 # up to 2 LEAF particles (~20 on average) instead of the leaves (~10): thesis polytrope,
 # N = 2e4, cubic spline 40, theta 0.5, 2 threads, interleaved: walk + pair softening 53.3 ->
 # 47.6 ms (48 particles: 53.2, 96: 68.6 ms), median force error 3.5e-4 -> 2.9e-4 (a larger
-# group box opens more nodes), 99th percentile 2.4e-3 -> 1.9e-3 (docs/performance.md).
+# group box opens more nodes), 99th percentile 2.4e-3 -> 1.9e-3
+# (docs/log/2026-12-14-performance.md).
 GROUP = 2 * LEAF
 
 

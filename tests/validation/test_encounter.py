@@ -105,7 +105,8 @@ def test_substeps_cut_the_cost_of_gas_deep_in_the_bh_well(scenes_dir):
             "output.checkpoint_dt=1000"]
     runs = {}
     for sub in ("true", "false"):
-        scene = hybrid.Scene.from_toml(scenes_dir / "thesis.toml", sets + [f"timestep.subcycle={sub}"])
+        scene = hybrid.Scene.from_toml(scenes_dir / "thesis.toml",
+                                       sets + [f"timestep.subcycle={sub}"])
         sim = hybrid.Simulation(scene).run()
         runs[sub] = (sim, _check_stable(sim, energy_tol=1.2e-3))
     (on, de_on), (off, de_off) = runs["true"], runs["false"]
