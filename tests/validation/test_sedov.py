@@ -28,12 +28,16 @@ def test_sedov_blast(scenes_dir):
     centres = 0.5 * (edges[:-1] + edges[1:])
     r_peak = centres[np.argmax(profile)]
     r_exact = sedov_radius(sim.t, 1.0, 1.0, 5 / 3)
-    assert abs(r_peak / r_exact - 1) <= 0.03, f"peak at {r_peak:.4f}, exact {r_exact:.4f}"
     rho_exact, _, _ = sedov_profile(centres, sim.t, 1.0, 1.0, 5 / 3)
     l1 = np.mean(np.abs(profile - rho_exact))
-    assert l1 < 0.22, f"L1 density error {l1:.4f}"
     e = d["e_tot"]
-    assert abs(e[-1] / e[0] - 1) < 1e-3, "total energy"
     p_scale = np.sum(gas.mass * np.linalg.norm(gas.vel, axis=1))
     p = np.array([d["px"][-1], d["py"][-1], d["pz"][-1]])
-    assert np.all(np.abs(p) < 1e-12 * p_scale), "linear momentum"
+    # every check reported at once, so that a failure shows all four figures
+    failed = [msg for ok, msg in (
+        (abs(r_peak / r_exact - 1) <= 0.03, f"density peak at {r_peak:.4f}, shock {r_exact:.4f}"),
+        (l1 < 0.22, f"L1 density error {l1:.4f}"),
+        (abs(e[-1] / e[0] - 1) < 1e-3, f"total energy {e[-1] / e[0] - 1:+.2e}"),
+        (np.all(np.abs(p) < 1e-12 * p_scale), "linear momentum"),
+    ) if not ok]
+    assert not failed, "; ".join(failed)
