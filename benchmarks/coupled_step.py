@@ -38,7 +38,7 @@ def main():
     sim = hybrid.Simulation(scene)
     sim.step()  # compiles / loads every kernel, first forces
     stages = {"density": [], "hydro forces": [], "self-gravity": [], "coupling": [],
-              "rest": [], "step": []}
+              "accretion": [], "rest": [], "step": []}
     hydro, grav, coup = sim.hydro, sim.gravity, sim.coupling
     # wrap the stage calls to time them without changing what the step does
     from hybrid.sph import hydro as hmod
@@ -56,12 +56,15 @@ def main():
     hmod.hydro_forces = timed("hydro forces", hmod.hydro_forces)
     grav.compute = timed("self-gravity", grav.compute)
     coup.compute = timed("coupling", coup.compute)
+    acc = sim.stages.accretion   # with --set accretion.model=...: the feedback pass
+    if acc is not None:
+        acc.compute = timed("accretion", acc.compute)
     for _ in range(a.steps):
         timings.clear()
         t0 = time.perf_counter()
         sim.step()
         total = time.perf_counter() - t0
-        for k in ("density", "hydro forces", "self-gravity", "coupling"):
+        for k in ("density", "hydro forces", "self-gravity", "coupling", "accretion"):
             stages[k].append(timings.get(k, 0.0))
         stages["rest"].append(total - sum(timings.values()))
         stages["step"].append(total)
@@ -69,7 +72,12 @@ def main():
           f"{scene.sph.kernel} with {scene.sph.n_neighbours} neighbours, median of {a.steps} "
           "steps:")
     for k, v in stages.items():
-        print(f"  {k:13s} {statistics.median(v) * 1e3:8.1f} ms")
+        if k == "accretion" and acc is None:
+            continue
+        print(f"  {k:13s} {statistics.median(v) * 1e3:8.2f} ms")
+    if acc is not None:
+        share = statistics.median(a / s for a, s in zip(stages["accretion"], stages["step"]))
+        print(f"  the feedback pass ({acc.name}): {100 * share:.2f}% of a step (median)")
     med = statistics.median(stages["step"])
     ref = STARSMASHER.get(a.n)
     if ref is not None:

@@ -77,13 +77,17 @@ class Bridge:
     hydro : the hydro stage (hybrid.sph.hydro.Hydro): SPH limits, the members' pairs
     gravity : the self-gravity stage or None: the members' near field
     coupling : the gas <-> point-mass stage or None (then nothing is ever fast)
+    limiters : other stages whose ``timesteps`` limit the particles' steps (the accretion
+        feedback's heating limit)
     """
 
-    def __init__(self, params, hydro, gravity=None, coupling=None):
+    def __init__(self, params, hydro, gravity=None, coupling=None, limiters=()):
         self.p = params
         self.hydro = hydro
         self.gravity = gravity
         self.coupling = coupling
+        # further stages with a per-particle step limit of their own (Stage.timesteps)
+        self.limiters = tuple(limiters)
         # the stages whose forces the fast particles' pairs are split off from, in step order
         self.split_stages = tuple(s for s in (hydro, gravity) if s is not None)
         self.state: Optional[SplitState] = None
@@ -144,6 +148,10 @@ class Bridge:
         coupling = self.coupling
         d = (self.hydro.particle_timesteps(gas) if coupling is None else
              self.hydro.particle_timesteps(gas, gas.acc + coupling.acc))
+        for stage in self.limiters:
+            limit = stage.timesteps(gas, points)
+            if limit is not None:
+                np.minimum(d, limit, out=d)
         d_sub = float(d.min())
         if coupling is not None:
             prox = coupling.proximity_timesteps(gas, points)

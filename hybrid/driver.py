@@ -77,8 +77,9 @@ class Simulation:
             self.stages.hydro.set_box(box)  # a test box's period comes with its particles
         self.points: Optional[PointMasses] = (
             self.stages.nbody.start(pts) if pts is not None else None)
+        limiters = (self.stages.accretion,) if self.stages.accretion is not None else ()
         self.bridge = (Bridge(scene.timestep, self.stages.hydro, self.stages.gravity,
-                              self.stages.coupling) if gas is not None else None)
+                              self.stages.coupling, limiters) if gas is not None else None)
         self.state = RunState(gas=gas)
         self._callbacks: list[Callable] = []
         self._rows: dict[str, list] = {c: [] for c in COLUMNS}
@@ -182,6 +183,8 @@ class Simulation:
             t_new = t_target if n_left <= 1 else st.t + dt
             n_sub = max(1, math.ceil(dt / dt_sub * (1 - 1e-12)))
             self._step(dt, t_new, n_sub)
+            for stage in self.stages.forces:
+                stage.end_step(st, dt)
             st.dt = dt
             st.n_sub = n_sub
             st.steps += 1
@@ -347,8 +350,10 @@ class Simulation:
         st = self.state
         if self.out is not None:
             path = self.out / "snapshots" / f"snap_{st.n_snapshot:04d}.h5"
+            acc = self.stages.accretion
             write_snapshot(path, time=st.t, units=self.units, scene=self.scene, gas=st.gas,
                            point_masses=self.point_mass_state(),
+                           accretion_rate=acc.mdot_bh if acc is not None else 0.0,
                            box_size=float(self.box[0]))
         st.n_snapshot += 1
         st.extra["last_snapshot_t"] = st.t

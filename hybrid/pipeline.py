@@ -79,7 +79,7 @@ def build_stages(scene, units=None, box=None) -> Stages:
             gravity = SelfGravity(scene.gravity or GravityParams(), hydro.kid, hydro)
         if kinds:
             coupling = PointMassCoupling(hydro.kid)
-    accretion = build_accretion_stage(scene)
+    accretion = build_accretion_stage(scene, units, hydro) if hydro is not None else None
     if kinds:
         nbody = IAS15(kinds)
     stages = tuple(s for s in (hydro, gravity, coupling, accretion, nbody) if s is not None)

@@ -204,18 +204,28 @@ class TimestepParams:
 
 @dataclass
 class AccretionParams:
-    model: str = _p("none", "feedback deposition model", choices=("none", "PK", "S", "T", "K"))
+    """The accretion-feedback layer on the BH (hybrid.bh; Seitanakis 2019, sec. 2.2-2.4)."""
+
+    model: str = _p("none", "how the feedback energy is shared among the gas (hybrid.bh."
+                    "feedback): PK the kernels containing the BH (thesis eq. 2.17), S a kernel "
+                    "of support r_fb on the BH (2.19), S_thesis the thesis's Fortran S "
+                    "(weights / h_i^3), T uniform per unit mass within r_fb (2.18), K the BH's "
+                    "own kernel over k_neighbours (Liu et al. 2016); none: no stage",
+                    choices=("none", "PK", "S", "S_thesis", "T", "K"))
     alpha_bondi: float = _p(100.0, "Bondi-Hoyle boost factor alpha (thesis eq. 2.14a)",
                             lo=0.0, lo_open=True)
-    alpha_edd: float = _p(1.0, "Eddington scaling alpha_E (thesis eq. 2.14b)", lo=0.0,
-                          lo_open=True)
-    eps_r: float = _p(0.1, "radiative efficiency", lo=0.0, lo_open=True, hi=1.0)
-    eps_f: float = _p(0.05, "feedback coupling efficiency", lo=0.0, hi=1.0)
-    r_fb: float = _p(4.0, "feedback radius of the S and T models", lo=0.0, lo_open=True,
-                     unit="Rsun")
-    grow_mass: bool = _p(False, "add the accreted mass to the BH")
-    swallow_radius: float = _p(0.0, "swallow gas inside this radius (0: never)", lo=0.0,
-                               unit="Rsun")
+    alpha_edd: float = _p(1.0, "Eddington scaling alpha_E (thesis eq. 2.14b; 100: "
+                          "super-Eddington)", lo=0.0, lo_open=True)
+    eps_r: float = _p(0.1, "radiative efficiency eps_r (eqs. 2.14b, 2.16)", lo=0.0,
+                      lo_open=True, hi=1.0)
+    eps_f: float = _p(0.05, "feedback coupling efficiency eps_f (eq. 2.16)", lo=0.0, hi=1.0)
+    r_fb: float = _p(4.0, "feedback radius of the S, S_thesis and T models", lo=0.0,
+                     lo_open=True, unit="Rsun")
+    k_neighbours: int = _p(0, "neighbours in the BH's own kernel (model K); 0: "
+                           "sph.n_neighbours", lo=0)
+    sound_speed: str = _p("thesis", "sound speed at the BH: thesis (5/3 <P/rho>, as the "
+                          "thesis's code) or eos (<Gamma_1 P/rho> of the EOS)",
+                          choices=("thesis", "eos"))
 
 
 @dataclass
@@ -440,8 +450,12 @@ class Scene:
             raise SceneError("gravity.self_gravity", f"initial.kind = {kind!r} is a periodic "
                              "box; self-gravity is open-boundary only (set it false or "
                              "remove [gravity])")
-        if self.accretion is not None and self.accretion.model != "none" and self.bh is None:
-            raise SceneError("accretion.model", "needs a [bh] section")
+        if self.accretion is not None and self.accretion.model != "none":
+            if self.bh is None:
+                raise SceneError("accretion.model", "needs a [bh] section")
+            if not self.has_gas:
+                raise SceneError("accretion.model", "needs SPH gas to feed the BH (a star "
+                                 "that is not a point mass)")
         return self
 
     def _validate_orbit(self):

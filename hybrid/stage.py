@@ -10,11 +10,11 @@ empty defaults for the rest (SWIFT's no-op scheme, REBOUND's unset hooks).
 Levels (the r-RESPA split of hybrid.bridge):
 
 * ``"slow"``: ``compute`` writes (the first slow stage) or adds to gas.acc and gas.du, once
-  per step at the full force evaluation; the Bridge takes the part of its pair forces that
-  involves the fast particles (``subset``) onto the coupling substeps;
+  per step at the full force evaluation (hydro, self-gravity, the accretion feedback on the
+  BH); the Bridge takes the part of the pair forces that involves the fast particles
+  (``subset``) onto the coupling substeps;
 * ``"fast"``: ``compute`` fills the stage's own derivatives after every coupling substep and
-  ``kick`` applies them over a half substep (gas <-> point-mass gravity; the accretion
-  feedback on the BH);
+  ``kick`` applies them over a half substep (gas <-> point-mass gravity);
 * ``"nbody"``: the point masses' own integrator (REBOUND IAS15, hybrid.nbody).
 
 Arguments: ``gas`` is the hybrid.state.GasState, ``points`` the hybrid.nbody.PointMasses (or
@@ -59,6 +59,15 @@ class Stage:
         the Bridge's fast particles (``split.members``, hybrid.bridge.SplitState) take onto
         the substeps; ``update``: bring what the members' part depends on up to date first
         (their density on a substep), else use the state of the last ``compute``."""
+
+    def timesteps(self, gas, points):
+        """Each particle's step limit from this stage's physics ((N,) array), or None for
+        none; the Bridge takes the smallest of every stage's limits (hybrid.bridge)."""
+        return None
+
+    def end_step(self, run, dt: float) -> None:
+        """After a step of dt: book what the stage injected into or removed from the gas
+        over the step in the run's ledgers (hybrid.state.RunState, e.g. e_fb_cum)."""
 
     def energy(self, gas, points) -> float:
         """Its potential energy at the current state [E_unit] (0 for none)."""

@@ -17,7 +17,7 @@ __all__ = ["COLUMNS", "DiagnosticsWriter", "read_diagnostics"]
 
 COLUMNS = ("t", "dt", "steps", "e_kin", "e_pot", "e_int", "e_tot", "e_fb_cum",
            "px", "py", "pz", "lz", "mdot_bondi", "mdot_edd", "mdot_bh", "edot_fb",
-           "edot_fb_deposited", "n_fb", "bh_mass", "sep_core",
+           "edot_fb_deposited", "n_fb", "rho_bh", "cs2_bh", "vrel2_bh", "bh_mass", "sep_core",
            "m_bound_bh", "m_bound_star", "m_unbound",
            "bh_x", "bh_y", "bh_z", "rem_x", "rem_y", "rem_z", "n_sub", "n_fast")
 

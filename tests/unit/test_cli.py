@@ -84,8 +84,9 @@ def test_bad_override_exits_2(tmp_path, scenes_dir, override, key):
     ("sedov.toml", "gravity.self_gravity=true", "gravity.self_gravity"),
     ("star.toml", "star.relax_courant=2", "star.relax_courant"),
     ("star.toml", "star.mass=9", "star.mass"),  # a polytrope is fine: checked below
-    # feedback models are named in the scene keys but not built yet: refused, not skipped
-    ("thesis.toml", "accretion.model=PK", "accretion.model"),
+    # the feedback needs a BH and gas to feed it
+    ("star.toml", "accretion.model=PK", "accretion.model"),
+    ("orbit.toml", "accretion.model=T", "accretion.model"),
 ])
 def test_bad_physics_combinations_exit_2(tmp_path, scenes_dir, scene, override, key):
     if key == "star.mass":

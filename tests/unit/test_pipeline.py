@@ -56,16 +56,18 @@ def test_every_stage_follows_the_protocol(scenes_dir):
         assert set(s.arrays()) <= set(s.ARRAYS)
 
 
-def test_accretion_none_builds_no_stage_and_unavailable_models_are_refused(scenes_dir):
+def test_accretion_none_builds_no_stage_and_each_model_builds_one(scenes_dir):
     thesis = Scene.from_toml(scenes_dir / "thesis.toml")
     assert thesis.accretion.model == "none"
     absent = thesis.replace(accretion=None)
     assert build_stages(thesis).names() == build_stages(absent).names()
     assert build_stages(thesis).accretion is None
-    for model in ("PK", "S", "T", "K"):
-        with pytest.raises(SceneError) as err:
-            build_stages(thesis.with_overrides([f"accretion.model={model}"]))
-        assert err.value.key == "accretion.model"
+    for model in ("PK", "S", "S_thesis", "T", "K"):
+        stages = build_stages(thesis.with_overrides([f"accretion.model={model}"]))
+        assert stages.accretion.name == f"bh.accretion.{model}"
+        # slow, after the hydro (it reads the density pass's rho, h, P)
+        assert stages.slow[-1] is stages.accretion and stages.slow[0] is stages.hydro
+        assert stages.accretion.describe() and len(stages.accretion.references()) == 2
 
 
 def test_feedback_models_share_one_interface():
@@ -75,7 +77,8 @@ def test_feedback_models_share_one_interface():
     for name, module in MODELS.items():
         assert module.NAME == name
         assert isinstance(module.REFERENCE, str) and isinstance(module.ACTIVE, bool)
-        assert not module.ACTIVE or callable(module.build)
+        assert not module.ACTIVE or callable(module.weights)
+    assert sorted(MODELS) == sorted(("none", "PK", "S", "S_thesis", "T", "K"))
 
 
 def _datasets(path: Path) -> dict:

@@ -5,12 +5,17 @@
     NAME       the accretion.model value it answers to
     REFERENCE  the paper and equations it implements
     ACTIVE     whether it builds a stage (False: "none", which costs nothing)
-    build(scene) -> the stage (hybrid.stage.Stage), for an ACTIVE model
+    weights(d2, h, mass, settings, kid, w) -> n_fb
+               for an ACTIVE model: each particle's unnormalised weight w_i >= 0 (0
+               outside the model's set) from its squared distance d2 to the BH, its h and
+               mass; returns the number of particles in the set (n_fb). The stage
+               (hybrid.bh.stage) heats du_fb,i/dt = Edot_fb w_i / sum_j m_j w_j, so every
+               model satisfies sum_i m_i du_fb,i/dt = Edot_fb (eq. 2.20) by construction.
 
-``MODELS`` maps each accretion.model value that is available to its module.
+``MODELS`` maps each accretion.model value to its module.
 """
-from hybrid.bh.feedback import none
+from hybrid.bh.feedback import k, none, pk, s, s_thesis, t
 
 __all__ = ["MODELS"]
 
-MODELS = {none.NAME: none}
+MODELS = {m.NAME: m for m in (none, pk, s, s_thesis, t, k)}

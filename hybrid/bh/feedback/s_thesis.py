@@ -1,0 +1,44 @@
+"""accretion.model = "S_thesis", the S model as the thesis's Fortran computes it (Seitanakis
+2019, appendix, balAV3.f "S Model Term"; the figures of its chapter 4 come from it):
+
+    du_fb,i/dt = Edot_fb [W(d_i, R_fb/2) / h_i^3] / sum_j m_j W(d_j, R_fb/2) / h_j^3,
+
+over the particles within R_fb, i.e. eq. 2.19's weights divided by each particle's own h^3
+(balAV3.f multiplies the table value at d / (R_fb/2) by ``invh3`` = 1/h_i^3 in both the sum
+``rhoRfb`` and the term), normalised over the same set: sum_i m_i du_fb,i/dt = Edot_fb
+still. In practice the 1/h^3 weights heat the dense gas far more than "S" does: per unit
+mass a particle gets ~rho_i / <rho> times what "S" gives it (h^-3 ~ rho / m), so in a star
+passing the BH the dense core-side particles inside R_fb take most of the energy and the
+diffuse debris little; "S" spreads it by distance alone. n_fb counts the particles within
+R_fb, also while Edot_fb = 0 (``myicount``).
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+
+from hybrid.kernels import kernel_w
+
+NAME = "S_thesis"
+REFERENCE = ("Seitanakis 2019, eq. 2.19 as in its appendix's balAV3.f (S model: weights "
+             "W(d_i, R_fb/2) / h_i^3)")
+ACTIVE = True
+
+
+@nb.njit(cache=True, parallel=True)
+def _weights(d2, h, r_fb, kid, w):
+    half = 0.5 * r_fb
+    r2 = r_fb * r_fb
+    for i in nb.prange(d2.shape[0]):
+        if d2[i] < r2:
+            hi = h[i]
+            w[i] = kernel_w(math.sqrt(d2[i]), half, kid) / (hi * hi * hi)
+        else:
+            w[i] = 0.0
+
+
+def weights(d2, h, mass, settings, kid, w) -> int:
+    """W(d_i, R_fb/2) / h_i^3 into w (0 beyond R_fb); returns the number within R_fb."""
+    _weights(d2, h, settings.r_fb, kid, w)
+    return int((d2 < settings.r_fb ** 2).sum())

@@ -1,0 +1,141 @@
+"""The accretion-feedback stage on the BH: at every full force evaluation, the gas state at
+the BH, its accretion rate and feedback luminosity (hybrid.bh.rates; Seitanakis 2019, eqs.
+2.14-2.16), and the heating du_fb,i/dt of the gas it is shared among (the model of
+``accretion.model``, hybrid.bh.feedback; eqs. 2.17-2.20), added to du/dt (eq. 2.21).
+
+Level: slow. The heating is computed with the hydro and self-gravity at each full force
+evaluation and kicked with them at the ends of the step (KDK), so over a step of dt the gas
+receives exactly dt/2 (D_0 + D_1), D = sum_i m_i du_fb,i/dt at the two ends, and the ledger
+e_fb_cum books the same trapezoid (``end_step``): e_tot - e_fb_cum is conserved to the
+order of the scheme. It is not on the coupling substeps because what it depends on changes
+on the slow scale: with alpha = 100 Mdot_BH is the Eddington rate whenever a kernel contains
+the BH (constant), and the heating per step is a small fraction of u (its own step limit,
+``timesteps``, holds it below sph.courant u_i).
+
+The heating can only be deposited where the model's set has gas: when Edot_fb > 0 but the
+set is empty (S or T with a kernel reaching the BH from beyond R_fb), nothing is deposited,
+edot_fb_deposited = 0 and the ledger books nothing (the energy leaves the system unseen,
+and e_tot - e_fb_cum stays conserved); the diagnostics show it as edot_fb >
+edot_fb_deposited.
+
+Point masses (the BH, a star's core) are REBOUND particles, never in the gas arrays, so
+they are in none of the sums (the thesis's loops stop at ntot - 1 for the same reason).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hybrid.bh.rates import (bondi_hoyle_rate, distances2, eddington_rate,
+                             feedback_luminosity, gas_at_bh, GasAtBH)
+from hybrid.scene import SPHParams
+from hybrid.stage import Stage
+
+__all__ = ["AccretionFeedback", "FeedbackSettings", "deposit"]
+
+
+@dataclass(frozen=True)
+class FeedbackSettings:
+    """What a model's ``weights`` needs beyond the gas: R_fb (S, S_thesis, T) and the BH's
+    neighbour number (K)."""
+
+    r_fb: float
+    k_neighbours: int
+
+
+def deposit(edot: float, w: np.ndarray, mass: np.ndarray, out: np.ndarray) -> float:
+    """du_fb,i/dt = Edot_fb w_i / sum_j m_j w_j into out (eq. 2.20 by construction); zero
+    everywhere when Edot_fb = 0 or no particle has weight. Returns sum_i m_i du_fb,i/dt
+    as deposited (what the particles received)."""
+    norm = float(np.dot(mass, w))
+    if edot > 0.0 and norm > 0.0:
+        np.multiply(w, edot / norm, out=out)
+        return float(np.dot(mass, out))
+    out[:] = 0.0
+    return 0.0
+
+
+class AccretionFeedback(Stage):
+    """Bondi-Hoyle accretion capped at Eddington, its feedback energy shared by ``model``
+    (a module of hybrid.bh.feedback)."""
+
+    level = "slow"
+
+    def __init__(self, scene, units, model, kid: int):
+        acc = scene.accretion
+        self.p = acc
+        self.model = model
+        self.name = f"bh.accretion.{model.NAME}"
+        self.units = units
+        self.kid = int(kid)
+        sph = scene.sph if scene.sph is not None else SPHParams()
+        self.courant = sph.courant
+        k = acc.k_neighbours if acc.k_neighbours > 0 else sph.n_neighbours
+        self.settings = FeedbackSettings(r_fb=acc.r_fb, k_neighbours=int(k))
+        self.gas_state = GasAtBH()
+        self.mdot_bondi = self.mdot_edd = self.mdot_bh = 0.0
+        self.edot_fb = self.deposited = 0.0
+        self.n_fb = 0
+        self._deposited_start = None   # D at the start of the step (the previous compute)
+        self._d2 = self._w = None
+
+    def describe(self) -> str:
+        p = self.p
+        what = {"PK": "the particles whose kernel contains the BH",
+                "S": f"the gas within R_fb = {p.r_fb:g} Rsun, by W(d, R_fb/2)",
+                "S_thesis": f"the gas within R_fb = {p.r_fb:g} Rsun, by W(d, R_fb/2) / h^3",
+                "T": f"the gas within R_fb = {p.r_fb:g} Rsun, per unit mass",
+                "K": f"the BH's {self.settings.k_neighbours} nearest neighbours, by "
+                     "W(d, h_BH)"}[self.model.NAME]
+        return (f"Bondi-Hoyle accretion (alpha = {p.alpha_bondi:g}) capped at "
+                f"{p.alpha_edd:g} x Eddington (eps_r = {p.eps_r:g}); feedback eps_f = "
+                f"{p.eps_f:g} shared among {what}")
+
+    def references(self) -> tuple[str, ...]:
+        return ("Seitanakis 2019, senior thesis, eqs. 2.14-2.16, 2.20-2.21 (rates, sum rule)",
+                self.model.REFERENCE)
+
+    def compute(self, gas, points) -> None:
+        """The rates at the current state and du_fb into gas.du_fb, added to gas.du."""
+        ibh = points.index("bh")
+        x_bh, v_bh = points.positions()[ibh], points.velocities()[ibh]
+        m_bh = float(points.masses()[ibh])
+        n = gas.n
+        if self._d2 is None or self._d2.shape[0] != n:
+            self._d2, self._w = np.empty(n), np.empty(n)
+        d2, w, p = self._d2, self._w, self.p
+        distances2(gas.pos, x_bh, d2)
+        self.gas_state = g = gas_at_bh(d2, gas.vel, gas.mass, gas.h, gas.pressure, gas.rho,
+                                       gas.cs, v_bh, self.kid, p.sound_speed)
+        self.mdot_bondi = bondi_hoyle_rate(m_bh, g, p.alpha_bondi)
+        self.mdot_edd = eddington_rate(m_bh, p.alpha_edd, p.eps_r, self.units)
+        self.mdot_bh = min(self.mdot_bondi, self.mdot_edd)
+        self.edot_fb = feedback_luminosity(self.mdot_bh, p.eps_r, p.eps_f, self.units)
+        self.n_fb = self.model.weights(d2, gas.h, gas.mass, self.settings, self.kid, w)
+        previous = self.deposited
+        self.deposited = deposit(self.edot_fb, w, gas.mass, gas.du_fb)
+        # one compute per step (the closing forces): the previous one is the step's start
+        self._deposited_start = self.deposited if self._deposited_start is None else previous
+        gas.du += gas.du_fb
+
+    def timesteps(self, gas, points):
+        """C u_i / du_fb,i for the heated particles (C = sph.courant): one step raises no
+        particle's u by more than the fraction C (the hydro's du/dt limit only watches
+        cooling); None while nothing is heated."""
+        heated = gas.du_fb > 0.0
+        if not heated.any():
+            return None
+        dt = np.full(gas.n, np.inf)
+        dt[heated] = self.courant * gas.u[heated] / gas.du_fb[heated]
+        return dt
+
+    def end_step(self, run, dt: float) -> None:
+        """Book the energy the step deposited: dt/2 (D_start + D_end) (module docstring)."""
+        run.e_fb_cum += 0.5 * dt * (self._deposited_start + self.deposited)
+
+    def columns(self, gas, points, row: dict) -> None:
+        g = self.gas_state
+        row.update(mdot_bondi=self.mdot_bondi, mdot_edd=self.mdot_edd, mdot_bh=self.mdot_bh,
+                   edot_fb=self.edot_fb, edot_fb_deposited=self.deposited, n_fb=self.n_fb,
+                   rho_bh=g.rho, cs2_bh=g.cs2, vrel2_bh=g.vrel2)
