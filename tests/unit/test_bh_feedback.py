@@ -247,32 +247,48 @@ def test_sound_speed_from_the_eos_option():
 
 
 # -- in a run: the ledger and the snapshots ----------------------------------------------------
+def test_end_step_books_the_trapezoid_of_the_deposited_rate():
+    """The step's KDK kicks give the gas dt/2 (D_start + D_end), D = sum m du_fb: the ledger
+    books the same (a rectangle rule would book dt D_end at a switch-on)."""
+    from hybrid.state import RunState
+
+    gas = _random_gas(np.random.default_rng(2), 100)
+    stage, run = _stage(_scene("PK", alpha_edd=100.0)), RunState()
+    stage.compute(gas, _bh([1e3, 0.0, 0.0]))          # start: no kernel contains the BH
+    stage.compute(gas, _bh([0.0, 0.0, 0.0]))          # end of the step: heating
+    d1 = stage.deposited
+    assert d1 > 0
+    stage.end_step(run, 0.1)
+    assert run.e_fb_cum == pytest.approx(0.05 * d1, rel=1e-15)
+    stage.compute(gas, _bh([0.0, 0.0, 0.0]))
+    stage.end_step(run, 0.1)
+    assert run.e_fb_cum == pytest.approx(0.15 * d1, rel=1e-15)
+
+
 def test_ledger_closes_in_a_coupled_run(tmp_path):
-    """The BH inside a small unrelaxed star from the start (periastron 1, separation 2), the
-    T model at ~1e7 times Eddington's luminosity, so that the injected energy (1.2% of |E|
-    over the run) dwarfs the scheme's own error (e_tot drifts by 8.5e-4 without feedback,
-    measured 2026-12-17): e_tot - e_fb_cum follows the control run's e_tot to 1.2e-4 of the
-    injected energy (measured 4.4e-5), e_fb_cum is the integral of the deposited rate,
-    and the snapshots carry FeedbackHeating (sum m du_fb = edot_fb_deposited) and the BH's
-    AccretionRate."""
+    """The BH falls into a small unrelaxed star (periastron 1, from separation 5; a kernel
+    reaches it in the first step), the T model at ~1e7 times Eddington's luminosity, so
+    that the injected energy (2% of |E| over the run) dwarfs the scheme's own error (e_tot
+    drifts by 8.5e-4 without feedback, measured 2026-12-17): e_tot - e_fb_cum follows the
+    control run's e_tot to 8e-4 of the injected energy (measured 2.9e-4; booking the
+    switch-on step by a rectangle rule would be 1.2e-2 off), and the snapshots carry
+    FeedbackHeating (sum m du_fb = edot_fb_deposited) and the BH's AccretionRate."""
     from hybrid.io.snapshot import read_snapshot
 
     sets = ["star.n_particles=300", "star.relax=false", "orbit.periastron=1.0",
-            "orbit.separation=2.0", "run.t_end=0.4", "output.diagnostics_dt=0.02",
-            "output.snapshot_dt=0.2"]
+            "orbit.separation=5.0", "run.t_end=0.8", "output.diagnostics_dt=0.02",
+            "output.snapshot_dt=0.4"]
     scene = hybrid.Scene.from_toml(SCENES / "thesis.toml", sets)
     control = hybrid.Simulation(scene).run().diagnostics
     fb = scene.with_overrides(["accretion.model=T", "accretion.alpha_edd=1e7"])
     d = hybrid.Simulation(fb, tmp_path / "run").run().diagnostics
-    assert np.all(d["edot_fb"] > 0) and np.all(d["n_fb"] > 0)
+    assert d["edot_fb"][0] == 0.0 and np.all(d["edot_fb"][1:] > 0)
     np.testing.assert_allclose(d["edot_fb_deposited"], d["edot_fb"], rtol=1e-12)
     injected = d["e_fb_cum"][-1]
     assert injected > 1e-2 * abs(d["e_tot"][0])
     drift = (d["e_tot"] - d["e_fb_cum"]) - d["e_tot"][0]
     drift_control = control["e_tot"] - control["e_tot"][0]
-    assert np.max(np.abs(drift - drift_control)) < 1.2e-4 * injected
-    # the ledger integrates the deposited rate: Edot is constant here (Eddington-capped)
-    np.testing.assert_allclose(d["e_fb_cum"], d["edot_fb"][0] * d["t"], rtol=1e-9, atol=0)
+    assert np.max(np.abs(drift - drift_control)) < 8e-4 * injected
     snap = read_snapshot(sorted((tmp_path / "run" / "snapshots").glob("snap_*.h5"))[-1])
     g = snap["gas"]
     assert np.sum(g["Masses"] * g["FeedbackHeating"]) == pytest.approx(
