@@ -219,6 +219,8 @@ class Simulation:
             self._kick_fast(0.5 * h)
             gas.pos += h * gas.vel
             self.hydro.wrap(gas.pos)
+            for stage in self.stages.forces:
+                stage.drift(gas, h)
             if self.points is not None:
                 # a trial step above the substep: one IAS15 step per drift when the point
                 # masses allow it (exact_finish_time shortens it to land on t_k)

@@ -74,11 +74,14 @@ def build_stages(scene, units=None, box=None) -> Stages:
     kinds = scene.point_mass_kinds
     if scene.has_gas:
         self_gravity = scene.gravity is not None and scene.gravity.self_gravity
-        hydro = Hydro(scene.sph, scene.eos, units, box, self_gravity=self_gravity)
+        average = bool(kinds) and (scene.gravity or GravityParams()).point_mass_softening \
+            == "average"
+        hydro = Hydro(scene.sph, scene.eos, units, box, self_gravity=self_gravity,
+                      point_mass_zeta=average)
         if self_gravity:
             gravity = SelfGravity(scene.gravity or GravityParams(), hydro.kid, hydro)
         if kinds:
-            coupling = PointMassCoupling(hydro.kid)
+            coupling = PointMassCoupling(hydro.kid, average=average)
     accretion = build_accretion_stage(scene, units, hydro) if hydro is not None else None
     if kinds:
         nbody = IAS15(kinds)

@@ -177,6 +177,11 @@ class GravityParams:
                      "reference)", choices=("tree", "direct"))
     zero_net_force: bool = _p(True, "remove the tree's net self-gravity force (zero for exact "
                               "gravity) so momentum is conserved to round-off")
+    point_mass_softening: str = _p("point_mass", "gas <-> point-mass softening: 'point_mass' "
+                                   "(each point mass a mass spread over its own softening "
+                                   "length) or 'average' (StarSmasher's 1/2 [F(r, eps) + "
+                                   "F(r, h_i)] with each gas particle's own h, and its grad-h "
+                                   "term)", choices=("point_mass", "average"))
 
 
 @dataclass

@@ -60,6 +60,11 @@ class Stage:
         the substeps; ``update``: bring what the members' part depends on up to date first
         (their density on a substep), else use the state of the last ``compute``."""
 
+    def drift(self, gas, dt: float) -> None:
+        """After the gas drifted by dt: advance what the stage predicts between its computes
+        (the hydro's h with the averaged point-mass softening, which the coupling reads on
+        every substep)."""
+
     def timesteps(self, gas, points):
         """Each particle's step limit from this stage's physics ((N,) array), or None for
         none; the Bridge takes the smallest of every stage's limits (hybrid.bridge)."""

@@ -27,8 +27,10 @@ class PointMassCoupling(Stage):
     # the point masses' pull on each gas particle at the last compute
     ARRAYS = ("acc",)
 
-    def __init__(self, kid: int):
+    def __init__(self, kid: int, average: bool = False):
         self.kid = int(kid)
+        # gravity.point_mass_softening = "average": StarSmasher's 1/2 [F(r, eps) + F(r, h_i)]
+        self.average = bool(average)
         self.acc = None
         self.pm_acc = None
         self.pot = None
@@ -48,7 +50,7 @@ class PointMassCoupling(Stage):
             self.acc[:] = 0.0
         self.pm_acc, self.pot, self.energy_c = point_mass_forces(
             gas.pos, gas.mass, points.positions(), points.masses(), points.softenings,
-            self.kid, self.acc)
+            self.kid, self.acc, h=gas.h if self.average else None)
 
     def kick(self, gas, points, dt: float) -> None:
         """The gas with the point masses' pull, and the point masses (through REBOUND) with

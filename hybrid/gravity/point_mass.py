@@ -12,6 +12,17 @@ The softening belongs to the point mass only (not to the gas h), so the coupling
 E_c = -G sum_i sum_k m_i M_k P(r_ik, eps_k) is a function of positions alone and the split
 conserves it to the order of the step (no grad-h terms). eps_k = 0 is unsoftened.
 
+StarSmasher (cpu_grav.f, the code of the thesis's runs) treats the BH as one more particle
+of smoothing length eps_k (its hco, 1 Rsun) and averages both softenings for every pair:
+
+    a_i = -G M_k 1/2 [F(r, eps_k) + F(r, h_i)] (x_i - x_k),   phi_i = -G M_k 1/2 [P(r, eps_k) + P(r, h_i)]
+
+(gravity.point_mass_softening = "average"): gas with h_i << eps_k near the BH feels about
+half its softened pull plus half the Newtonian one. The energy then depends on h_i too, and
+the matching grad-h term, M_k dphi/dh(r_ik, h_i) in zeta_i (Price & Monaghan 2007 eq. 27,
+as StarSmasher's bonetsumwithzeta sums the BH with the gas neighbours), is added to the
+density pass's zeta (hybrid.sph.density.point_mass_zeta), so the hydro force pass carries it.
+
 The sums over gas run in fixed-size chunks, in parallel; the per-chunk partial forces on the
 point masses are added in chunk order afterwards, so the result does not depend on the
 number of threads.
@@ -38,8 +49,27 @@ def _separation(pos, i, pm_pos, k):
     return dx, dy, dz, math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
+@nb.njit(cache=True, inline="always")
+def _factors(r, eps, h_i, average, kid):
+    """(F, P) of one gas particle - point mass pair: the point mass's own softening eps,
+    or with ``average`` the mean of eps's and the gas particle's h_i's (StarSmasher's
+    cpu_grav.f: every pair averages both softenings; eps = 0 counts as Newtonian)."""
+    if eps > 0.0:
+        f = force_factor(r, eps, kid)
+        p = potential_factor(r, eps, kid)
+    else:
+        # unsoftened; a gas particle exactly on the point mass feels nothing
+        f = 1.0 / (r * r * r) if r > 0.0 else 0.0
+        p = 1.0 / r if r > 0.0 else 0.0
+    if average:
+        f = 0.5 * (f + force_factor(r, h_i, kid))
+        p = 0.5 * (p + potential_factor(r, h_i, kid))
+    return f, p
+
+
 @nb.njit(cache=True, parallel=True)
-def _forces(pos, mass, pm_pos, pm_mass, pm_soft, kid, acc, pot, part_acc, part_e):
+def _forces(pos, mass, h, average, pm_pos, pm_mass, pm_soft, kid, acc, pot, part_acc,
+            part_e):
     n = pos.shape[0]
     npm = pm_pos.shape[0]
     nchunk = part_acc.shape[0]
@@ -54,14 +84,7 @@ def _forces(pos, mass, pm_pos, pm_mass, pm_soft, kid, acc, pot, part_acc, part_e
             phi = 0.0
             for k in range(npm):
                 dx, dy, dz, r = _separation(pos, i, pm_pos, k)
-                eps = pm_soft[k]
-                if eps > 0.0:
-                    f = force_factor(r, eps, kid)
-                    p = potential_factor(r, eps, kid)
-                else:
-                    # unsoftened; a gas particle exactly on the point mass feels nothing
-                    f = 1.0 / (r * r * r) if r > 0.0 else 0.0
-                    p = 1.0 / r if r > 0.0 else 0.0
+                f, p = _factors(r, pm_soft[k], h[i], average, kid)
                 ax -= pm_mass[k] * f * dx
                 ay -= pm_mass[k] * f * dy
                 az -= pm_mass[k] * f * dz
@@ -76,8 +99,10 @@ def _forces(pos, mass, pm_pos, pm_mass, pm_soft, kid, acc, pot, part_acc, part_e
             part_e[c] += mass[i] * phi
 
 
-def point_mass_forces(pos, mass, pm_pos, pm_mass, pm_soft, kid, acc):
+def point_mass_forces(pos, mass, pm_pos, pm_mass, pm_soft, kid, acc, h=None):
     """Add the point masses' softened gravity to the gas accelerations ``acc`` (in place).
+    ``h``: the gas's smoothing lengths to average each pair's softening with (StarSmasher's
+    form, gravity.point_mass_softening = "average"), or None for the point masses' own.
 
     Returns (pm_acc, pot, energy): the accelerations of the point masses due to the gas
     (n_pm, 3), the potential of the point masses at each gas particle (per unit mass) and the
@@ -91,7 +116,9 @@ def point_mass_forces(pos, mass, pm_pos, pm_mass, pm_soft, kid, acc):
     part_acc = np.empty((nchunk, pm_pos.shape[0], 3))
     part_e = np.empty(nchunk)
     pot = np.empty(n)
-    _forces(pos, mass, pm_pos, pm_mass, pm_soft, int(kid), acc, pot, part_acc, part_e)
+    average = h is not None
+    _forces(pos, mass, h if average else mass, average, pm_pos, pm_mass, pm_soft, int(kid),
+            acc, pot, part_acc, part_e)
     # chunk order, not thread order: the same sum on any number of threads
     pm_acc = np.empty((pm_pos.shape[0], 3))
     add_item_sums(part_acc, pm_acc)
@@ -139,3 +166,4 @@ def point_mass_timestep(pos, vel, pm_pos, pm_vel, pm_mass, pm_soft, kid) -> floa
     """The smallest of point_mass_timesteps (inf without gas)."""
     dt = point_mass_timesteps(pos, vel, pm_pos, pm_vel, pm_mass, pm_soft, kid)
     return float(dt.min()) if dt.size else math.inf
+

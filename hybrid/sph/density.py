@@ -23,7 +23,7 @@ from hybrid.tree.kdtree import build_tree
 from hybrid.tree.neighbours import (CHUNK_LEAVES, gather, leaf_nodes, periodic_delta,
                                     point_node_dist2)
 
-__all__ = ["compute_density", "h_from_density"]
+__all__ = ["compute_density", "h_from_density", "point_mass_zeta"]
 
 # Newton stops when its step is below _TOL h (h then meets rho h^3 = const to ~_TOL; the
 # sums are those at the returned h). 1e-6 (Phantom uses 1e-4) saves the confirming
@@ -231,6 +231,37 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                 if want_lists:
                     count[i] = n_row
 
+
+
+@nb.njit(cache=True, parallel=True)
+def _point_mass_zeta(pos, h, rho, hfloor, hceiling, pm_pos, pm_mass, kid, idx, zeta):
+    for t in nb.prange(idx.shape[0]):
+        i = idx[t]
+        hi = h[i]
+        if hi <= hfloor or hi >= hceiling:
+            continue   # a clamped h does not follow rho: no grad-h term
+        zs = 0.0
+        for k in range(pm_pos.shape[0]):
+            dx = pos[i, 0] - pm_pos[k, 0]
+            dy = pos[i, 1] - pm_pos[k, 1]
+            dz = pos[i, 2] - pm_pos[k, 2]
+            zs += pm_mass[k] * dphi_dh(math.sqrt(dx * dx + dy * dy + dz * dz), hi, kid)
+        # the pair potential is 1/2 [phi(eps_k) + phi(h_i)]: the same 1/2 as a gas pair's,
+        # which the force pass applies (zeta_i / (2 Omega_i))
+        zeta[i] += -hi / (3.0 * rho[i]) * zs
+
+
+def point_mass_zeta(pos, h, rho, hfloor, hceiling, pm_pos, pm_mass, kid, zeta, idx=None):
+    """Add the point masses' grad-h term to zeta_i = (dh/drho) sum_j m_j dphi(r_ij, h_i)/dh
+    (in place; ``idx``: only these particles, default all), for the gas <-> point-mass
+    gravity averaged over both softenings (hybrid.gravity.point_mass, StarSmasher's form):
+    dh/drho = -h / (3 rho), and each point mass within 2 h_i counts as one more neighbour of
+    mass M_k, as StarSmasher's bonetsumwithzeta (advance.f90) sums it."""
+    idx = (np.arange(pos.shape[0], dtype=np.int64) if idx is None
+           else np.ascontiguousarray(idx, np.int64))
+    _point_mass_zeta(pos, h, rho, float(hfloor), float(hceiling),
+                     np.ascontiguousarray(pm_pos, np.float64),
+                     np.ascontiguousarray(pm_mass, np.float64), int(kid), idx, zeta)
 
 def h_from_density(mass, rho, n_ngb):
     """h with (4/3) pi (2h)^3 rho = N_ngb m."""

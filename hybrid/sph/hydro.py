@@ -14,7 +14,7 @@ import numpy as np
 
 from hybrid.kernels import KERNEL_IDS
 from hybrid.scene import EOSParams, SPHParams
-from hybrid.sph.density import compute_density
+from hybrid.sph.density import compute_density, point_mass_zeta
 from hybrid.sph.eos import ideal_eos, ideal_radiation_eos
 from hybrid.sph.forces import (VISCOSITY_IDS, hydro_forces, hydro_subset_forces,
                                list_work_arrays)
@@ -40,7 +40,7 @@ class Hydro(Stage):
     level = "slow"
 
     def __init__(self, sph: SPHParams | None, eos: EOSParams | None, units, box=None,
-                 self_gravity: bool = False):
+                 self_gravity: bool = False, point_mass_zeta: bool = False):
         self.p = sph or SPHParams()
         self.eos = eos or EOSParams()
         self.kid = KERNEL_IDS[self.p.kernel]
@@ -55,6 +55,10 @@ class Hydro(Stage):
         # with self-gravity the density pass also gives zeta and the force loop adds the
         # softening grad-h terms (energy conservation with adaptive softening)
         self.self_gravity = bool(self_gravity)
+        # gas <-> point-mass gravity averaged over both softenings (gravity.
+        # point_mass_softening = "average") depends on h too: its grad-h term joins zeta
+        self.point_mass_zeta = bool(point_mass_zeta)
+        self._use_zeta = self.self_gravity or self.point_mass_zeta
         # neighbour-list storage, reused between steps: rows (N, K) int32, count (N,) int32,
         # and the force pass's partial sums; K starts at 1.5 N_ngb + 16 and grows when a
         # pass finds a longer row (that pass then falls back to the tree walk)
@@ -158,6 +162,7 @@ class Hydro(Stage):
                 lists = None
         self.tree = tree
         gas.rho, gas.omega, gas.divv, gas.curlv = rho, omega, divv, curlv
+        self._add_point_mass_zeta(gas, points)
         periodic = self.box[self.box > 0]
         if periodic.size and 2.0 * gas.h.max() >= 0.5 * periodic.min():
             raise ValueError(f"kernel radius 2h = {2 * gas.h.max():.4g} reaches half the "
@@ -172,7 +177,7 @@ class Hydro(Stage):
                      gas.cs, gas.divv, gas.curlv, self.box, self.kid,
                      float(p.av_alpha), float(p.av_beta), bool(p.balsara), self.visc,
                      gas.acc, gas.du, self.vsig,
-                     zeta=gas.zeta if self.self_gravity else None, lists=lists,
+                     zeta=gas.zeta if self._use_zeta else None, lists=lists,
                      work=self._work if lists is not None else None)
         self._lists_valid = lists is not None
 
@@ -201,13 +206,39 @@ class Hydro(Stage):
                             hfloor=p.hfloor, hceiling=p.hceiling, box=self.box, vel=gas.vel,
                             zeta=gas.zeta if self.self_gravity else None, tree=self.tree,
                             active=active, out=(gas.rho, gas.omega, gas.divv, gas.curlv))
+            self._add_point_mass_zeta(gas, points, members)
             self.equation_of_state(gas, members)
         vsig = np.empty(gas.n)
         hydro_subset_forces(self.tree, members, gas.pos, gas.vel, gas.mass, gas.h, gas.rho,
                             gas.omega, gas.pressure, gas.cs, gas.divv, gas.curlv, self.box,
                             self.kid, float(p.av_alpha), float(p.av_beta), bool(p.balsara),
                             self.visc, acc, du, vsig,
-                            zeta=gas.zeta if self.self_gravity else None)
+                            zeta=gas.zeta if self._use_zeta else None)
+
+    def drift(self, gas, dt: float) -> None:
+        """With the averaged point-mass softening the coupling reads h on every substep, so
+        h drifts with the gas as predict_density drifts it, h = h exp(div v dt / 3 Omega)
+        (Springel 2005 sec. 5): the coupling force then follows h to second order (with the
+        h of the last density pass it lagged by a step, and the energy error fell only as
+        dt, measured 2026-12-17). Without it h is not read between density passes."""
+        if self.point_mass_zeta:
+            self._lists_valid = False
+            gas.h *= np.exp(gas.divv * (dt / 3.0) / gas.omega)
+            np.clip(gas.h, self.p.hfloor, self.p.hceiling, out=gas.h)
+
+    def _add_point_mass_zeta(self, gas, points, idx=None) -> None:
+        """With the averaged point-mass softening, the point masses' grad-h term in zeta
+        (hybrid.sph.density.point_mass_zeta) of all particles, or of ``idx`` (the density
+        pass just gave them the self-gravity's part, or nothing without self-gravity)."""
+        if not self.point_mass_zeta or points is None:
+            return
+        if not self.self_gravity:
+            if idx is None:
+                gas.zeta[:] = 0.0
+            else:
+                gas.zeta[idx] = 0.0
+        point_mass_zeta(gas.pos, gas.h, gas.rho, self.p.hfloor, self.p.hceiling,
+                        points.positions(), points.masses(), self.kid, gas.zeta, idx)
 
     def predict_density(self, gas, idx: np.ndarray, rho0: np.ndarray, h0: np.ndarray,
                         tau: float) -> None:

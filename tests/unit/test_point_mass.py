@@ -72,3 +72,123 @@ def test_proximity_timestep():
                                   np.zeros((1, 3)), np.zeros((1, 3)), np.array([4.0]),
                                   np.array([0.5]), 0)
     assert dt_soft > 0.1
+
+
+def _starsmasher_pair(r2, hp_i, hp_j, amj):
+    """StarSmasher's cpu_grav.f (nkernel = 0, cubic spline) for one pair, transcribed: the
+    acceleration factor gacc (g_i += gacc (x_j - x_i)) and the potential gpot of i due to
+    j, each the mean of the two particles' softened kernels (its 12-digit coefficients)."""
+    rinv = 1 / np.sqrt(r2)
+    mrinv1 = rinv * amj
+    mrinv3 = rinv * rinv * mrinv1
+    twohpi, twohpj = 2 * hp_i, 2 * hp_j
+    if r2 >= max(twohpi**2, twohpj**2):
+        return mrinv3, -mrinv1
+    out_acc, out_pot = 0.0, 0.0
+    for twoh in (twohpi, twohpj):
+        qq = np.sqrt(r2) / twoh
+        q2, q3, invq = qq * qq, qq**3, 1 / qq
+        if qq < 0.5:
+            acc = 10.666666666667 + q2 * (32.0 * qq - 38.4)
+            pot = -2.8 + q2 * (5.333333333333 + q2 * (6.4 * qq - 9.6))
+        else:
+            acc = (21.333333333333 - 48.0 * qq + 38.4 * q2 - 10.666666666667 * q3
+                   - 0.066666666667 * invq**3)
+            pot = (-3.2 + 0.066666666667 * invq + q2 * (10.666666666667 + qq * (
+                -16.0 + qq * (9.6 - 2.133333333333 * qq))))
+        g = 1.0 if r2 <= twoh**2 else 0.0
+        mj1 = amj / twoh
+        mj2 = mj1 / twoh**2
+        out_acc += 0.5 * (g * mj2 * acc + (1 - g) * mrinv3)
+        out_pot += 0.5 * (g * mj1 * pot + (g - 1) * mrinv1)
+    return out_acc, out_pot
+
+
+def test_averaged_softening_equals_starsmasher_cpu_grav():
+    """gravity.point_mass_softening = "average": the BH (h_BH = hco = 1 Rsun) and a gas
+    particle of its own h, as StarSmasher's direct gravity sums them (cpu_grav.f), to its
+    coefficients' 12 digits; inside, outside and across both kernels."""
+    rng = np.random.default_rng(4)
+    n = 2000
+    pos = rng.normal(0.0, 1.5, (n, 3))
+    h = rng.uniform(0.02, 2.0, n)
+    mass = rng.uniform(1e-4, 1e-3, n)
+    pm_pos, pm_mass, pm_soft = np.zeros((1, 3)), np.array([15.0]), np.array([1.0])
+    acc = np.zeros_like(pos)
+    pm_acc, pot, _ = point_mass_forces(pos, mass, pm_pos, pm_mass, pm_soft,
+                                       KERNEL_IDS["cubic_spline"], acc, h=h)
+    r2 = (pos**2).sum(axis=1)
+    ref = np.array([_starsmasher_pair(r2[i], h[i], 1.0, 15.0) for i in range(n)])
+    # a_i = gacc (x_BH - x_i) = -gacc x_i
+    np.testing.assert_allclose(acc, -ref[:, :1] * pos, rtol=2e-11, atol=0)
+    np.testing.assert_allclose(pot, ref[:, 1], rtol=2e-11, atol=0)
+    r = np.sqrt(r2)
+    assert (r < 2 * h).sum() > 100 and ((r < 2) & (r > 2 * h)).sum() > 100 and (r > 2).sum() > 100
+    # the gas pulls the BH back: momentum exact
+    total = mass @ acc + pm_mass @ pm_acc
+    assert np.all(np.abs(total) < 1e-13 * np.sum(mass * np.linalg.norm(acc, axis=1)))
+
+
+def _averaged_scene(extra=()):
+    import hybrid
+    from pathlib import Path
+
+    scenes = Path(__file__).resolve().parents[2] / "data" / "scenes"
+    return hybrid.Scene.from_toml(scenes / "thesis.toml", [
+        "star.n_particles=300", "star.relax=false", "orbit.periastron=1.0",
+        "orbit.separation=2.0", "bh.softening=1.0", "gravity.point_mass_softening=average",
+        *extra])
+
+
+@pytest.mark.parametrize("with_zeta", [True, False])
+def test_averaged_softening_force_is_minus_the_gradient_of_the_energy(with_zeta):
+    """With 1/2 [F(r, eps) + F(r, h_i)] the coupling energy depends on every h_i, and h_i on
+    the neighbours' positions: the point masses' grad-h term in zeta carries that, so the
+    total force on a gas particle near the BH is -grad E_pot (centred differences of the
+    direct-summation energy at fixed u ~ 0, v = 0; 1e-4 of |a| measured 2026-12-17, the
+    h solver's tolerance limits the differences below that). Without the term the force
+    is 6-56% off the gradient."""
+    import hybrid
+
+    sim = hybrid.Simulation(_averaged_scene(["gravity.method=direct", "eos.kind=ideal"]))
+    sim.stages.hydro.point_mass_zeta = with_zeta
+    gas = sim.gas
+    gas.vel[:] = 0.0
+    gas.u[:] = 1e-14   # no pressure: the hydro pass carries only the grad-h terms
+
+    def energy_and_acc():
+        sim._slow_forces()
+        sim._fast_forces()
+        return (sum(s.energy(gas, sim.points) for s in sim.stages.forces),
+                gas.acc + sim.coupling.acc)
+
+    _, acc = energy_and_acc()
+    d = np.linalg.norm(gas.pos - sim.points.positions()[0], axis=1)
+    errors = []
+    for a in np.argsort(d)[:2]:
+        assert d[a] < 2.0 * min(gas.h[a], 1.0)   # inside both kernels
+        for k in range(2):
+            step = 1e-3
+            gas.pos[a, k] += step
+            e_plus, _ = energy_and_acc()
+            gas.pos[a, k] -= 2 * step
+            e_minus, _ = energy_and_acc()
+            gas.pos[a, k] += step
+            grad = -(e_plus - e_minus) / (2 * step) / gas.mass[a]
+            errors.append(abs(acc[a, k] - grad) / np.abs(acc[a]).max())
+    if with_zeta:
+        assert max(errors) < 3e-3
+    else:
+        assert max(errors) > 0.05
+
+
+def test_averaged_softening_conserves_energy():
+    """The BH (h_BH = 1) inside a small unrelaxed star, one global step: max |dE/E| over
+    0.4 t_unit 4.1e-4 at sph.courant 0.3 (1.5e-4 at 0.15, 7.4e-5 at 0.075; measured
+    2026-12-17), against 0.14 without the grad-h term."""
+    import hybrid
+
+    sim = hybrid.Simulation(_averaged_scene(["timestep.subcycle=false", "run.t_end=0.4",
+                                             "output.diagnostics_dt=0.02"])).run()
+    e = sim.diagnostics["e_tot"]
+    assert np.max(np.abs(e / e[0] - 1)) < 1e-3
