@@ -148,9 +148,10 @@ class SPHParams:
     av_alpha: float = _p(1.0, "artificial viscosity alpha", lo=0.0)
     av_beta: float = _p(2.0, "artificial viscosity beta", lo=0.0)
     balsara: bool = _p(True, "Balsara (1995) shear switch on the viscosity")
-    viscosity: str = _p("standard", "viscosity form: Monaghan 1992 ('standard') or "
-                        "signal-velocity (Monaghan 1997, 'signal')",
-                        choices=("standard", "signal"))
+    viscosity: str = _p("standard", "viscosity form: Monaghan 1992 ('standard'), "
+                        "signal-velocity (Monaghan 1997, 'signal') or StarSmasher's balAV3.f "
+                        "(nav = 3, 'starsmasher': each side its own Pi_i, c^2 = 5/3 P/rho)",
+                        choices=("standard", "signal", "starsmasher"))
 
 
 @dataclass

@@ -17,7 +17,14 @@ Viscosity Pi_ij (only for approaching pairs, v_ij . r_ij < 0):
 * "signal" (Monaghan 1997; Price 2012 sec. 4.3): w = v_ij.r_ij / r_ij,
   v_sig = c_i + c_j - beta w, Pi = -alpha v_sig w / (2 rhobar);
 both times the Balsara (1995) switch fbar = (f_i + f_j)/2,
-f_i = |div v|_i / (|div v|_i + |curl v|_i + 1e-4 c_i / h_i).
+f_i = |div v|_i / (|div v|_i + |curl v|_i + 1e-4 c_i / h_i);
+* "starsmasher" (StarSmasher's balAV3.f, nav = 3, the code of the thesis's runs): each
+  particle its own mu_i = f_i v_ij.r_ij / (c_i r_ij) and
+  Pi_i = P_i / (Omega_i rho_i^2) (-2 alpha mu_i + 2 beta mu_i^2) with its own kernel
+  gradient; the pair's viscous acceleration is -m_j (Pi_i grad W(h_i) + Pi_j grad W(h_j))/2
+  and particle i is heated by m_j Pi_i v_ij . grad W(h_i) / 2, its own half; f_i has
+  1e-5 c_i / h_i, and c_i^2 = 5/3 P_i / rho_i (StarSmasher's ``gam``, also in the step's
+  signal speed; hybrid.sph.hydro passes that c).
 
 The pass that walks the tree writes only index i in each prange iteration; the passes over
 the pair lists and over a subset sum each pair once, both sides, into fixed work items
@@ -39,19 +46,19 @@ from hybrid.tree.neighbours import (CHUNK_LEAVES, gather, leaf_nodes, periodic_d
 
 __all__ = ["hydro_forces", "hydro_subset_forces", "list_work_arrays", "VISCOSITY_IDS"]
 
-VISCOSITY_IDS = {"standard": 0, "signal": 1}
+VISCOSITY_IDS = {"standard": 0, "signal": 1, "starsmasher": 2}
 
 
 @nb.njit(cache=True, parallel=True)
 def _particle_terms(h, rho, omega, pressure, cs, divv, curlv, zeta, use_zeta, balsara, pr,
-                    fbal, zt, inv_h):
+                    fbal, zt, inv_h, bal_eps):
     """Per-particle factors of the pair terms, computed once instead of once per pair:
     P / (Omega rho^2), the Balsara factor, zeta / (2 Omega) and 1 / (2h)."""
     for i in nb.prange(h.shape[0]):
         pr[i] = pressure[i] / (omega[i] * rho[i] * rho[i])
         if balsara:
             dv = abs(divv[i])
-            fbal[i] = dv / (dv + curlv[i] + 1e-4 * cs[i] / h[i] + 1e-300)
+            fbal[i] = dv / (dv + curlv[i] + bal_eps * cs[i] / h[i] + 1e-300)
         else:
             fbal[i] = 1.0
         zt[i] = 0.5 * zeta[i] / omega[i] if use_zeta else 0.0
@@ -86,9 +93,11 @@ def _pair(i, j, dx, dy, dz, r2, h_i, inv_hi, inv_hi4, vel, h, rho, pr, fbal, zt,
           use_zeta, kid, alpha, beta, balsara, visc):
     """The terms of pair (i, j), r_ij^2 = r2 > 0 inside 2 max(h_i, h_j): the bracket of the
     momentum equation (b_p: pressure and viscosity; b_z: softening grad-h), the kernel
-    gradients g_i, g_j (grad_i W(h) = g r_ij), Pi_ij, gbar, v_ij . r_ij and the pair signal
-    speed. b_p, b_z, Pi_ij and gbar are symmetric in i and j: the force on j is the same
-    bracket times m_i, with r_ji = -r_ij."""
+    gradients g_i, g_j (grad_i W(h) = g r_ij), Pi_ij, gbar, the viscous gradient term of
+    j's du (vis_j), v_ij . r_ij and the pair signal speed. b_p and b_z are symmetric in i and
+    j: the force on j is the same bracket times m_i, with r_ji = -r_ij. Standard and signal
+    viscosity: Pi_ij gbar is symmetric and vis_j = Pi_ij gbar; StarSmasher's: Pi_ij gbar is
+    i's own Pi_i g_i and vis_j = Pi_j g_j (each side heated by its own)."""
     vx = vel[i, 0] - vel[j, 0]
     vy = vel[i, 1] - vel[j, 1]
     vz = vel[i, 2] - vel[j, 2]
@@ -111,17 +120,32 @@ def _pair(i, j, dx, dy, dz, r2, h_i, inv_hi, inv_hi4, vel, h, rho, pr, fbal, zt,
             hbar = 0.5 * (h_i + h[j])
             mu = hbar * vdotr / (r2 + 0.01 * hbar * hbar)
             pi_ij = fbar * (-alpha * cbar * mu + beta * mu * mu) / rhobar
-        else:
+        elif visc == 1:
             vs = cs[i] + cs[j] - beta * w
             pi_ij = -fbar * 0.5 * alpha * vs * w / rhobar
         vs_pair = cs[i] + cs[j] - 3.0 * w
     else:
         vs_pair = cs[i] + cs[j]
     gbar = 0.5 * (gi + gj)
-    b_p = pr[i] * gi + pr[j] * gj + pi_ij * gbar
+    if visc == 2:
+        # StarSmasher (balAV3.f, nav = 3): each side its own Pi_i = P_i/(Omega_i rho_i^2)
+        # (-2 alpha mu_i + 2 beta mu_i^2), mu_i = f_i v_ij.r_ij / (c_i r_ij), with its own
+        # kernel gradient; the pair's viscous force is the mean of the two, and each side
+        # is heated by its own half
+        pi_ij = gbar = vis_j = 0.0
+        if vdotr < 0.0 and cs[i] > 0.0 and cs[j] > 0.0:
+            mu_i = fbal[i] * vdotr * inv_r / cs[i]
+            mu_j = fbal[j] * vdotr * inv_r / cs[j]
+            pi_ij = pr[i] * mu_i * (-2.0 * alpha + 2.0 * beta * mu_i) * gi
+            gbar = 1.0
+            vis_j = pr[j] * mu_j * (-2.0 * alpha + 2.0 * beta * mu_j) * gj
+        b_p = pr[i] * gi + pr[j] * gj + 0.5 * (pi_ij + vis_j)
+    else:
+        vis_j = pi_ij * gbar
+        b_p = pr[i] * gi + pr[j] * gj + pi_ij * gbar
     # softening grad-h terms (Price & Monaghan 2007 eq. 25), G = 1
     b_z = zt[i] * gi + zt[j] * gj if use_zeta else 0.0
-    return b_p, b_z, gi, gj, pi_ij, gbar, vdotr, vs_pair
+    return b_p, b_z, gi, gj, pi_ij, gbar, vis_j, vdotr, vs_pair
 
 
 @nb.njit(cache=True, inline="always")
@@ -182,7 +206,7 @@ def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel,
             reach = 2.0 * max(h_i, h[j])
             if r2 >= reach * reach or r2 == 0.0:
                 continue  # (r2 == 0 is i itself) rejected before any velocity load
-            b_p, b_z, gi, gj, pi_ij, gbar, vdotr, vs_pair = _pair(
+            b_p, b_z, gi, gj, pi_ij, gbar, vis_j, vdotr, vs_pair = _pair(
                 i, j, dx, dy, dz, r2, h_i, inv_hi, inv_hi4, vel, h, rho, pr, fbal, zt, inv_h,
                 cs, use_zeta, kid, alpha, beta, balsara, visc)
             if vs_pair > vmax:
@@ -197,7 +221,7 @@ def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel,
             dvisc += mass[j] * pi_ij * gbar * vdotr
             if scatter:  # j > i if a member (above)
                 _add_other_side(acc, du, vsig, j, mass[i] * (b_p + b_z), dx, dy, dz,
-                                mass[i] * (pr[j] * gj + 0.5 * pi_ij * gbar) * vdotr, vs_pair)
+                                mass[i] * (pr[j] * gj + 0.5 * vis_j) * vdotr, vs_pair)
     if scatter:
         acc[i, 0] += ax
         acc[i, 1] += ay
@@ -247,7 +271,7 @@ def _forces_lists(rows, count, pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs, 
                 r2 = dx * dx + dy * dy + dz * dz
                 if j < i and math.sqrt(r2) < 2.0 * h[j]:
                     continue  # also in j's row: j sums it
-                b_p, b_z, gi, gj, pi_ij, gbar, vdotr, vs_pair = _pair(
+                b_p, b_z, gi, gj, pi_ij, gbar, vis_j, vdotr, vs_pair = _pair(
                     i, j, dx, dy, dz, r2, h_i, inv_hi, inv_hi4, vel, h, rho, pr, fbal, zt,
                     inv_h, cs, use_zeta, kid, alpha, beta, balsara, visc)
                 if vs_pair > vmax:
@@ -260,7 +284,7 @@ def _forces_lists(rows, count, pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs, 
                 dui += mass[j] * gi * vdotr
                 dvisc += mass[j] * pi_ij * gbar * vdotr
                 _add_other_side(acc, du, vsig, j, mass[i] * b, dx, dy, dz,
-                                mass[i] * (pr[j] * gj + 0.5 * pi_ij * gbar) * vdotr, vs_pair)
+                                mass[i] * (pr[j] * gj + 0.5 * vis_j) * vdotr, vs_pair)
             acc[i, 0] += ax
             acc[i, 1] += ay
             acc[i, 2] += az
@@ -341,7 +365,8 @@ def hydro_forces(tree, pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv,
     n = h.shape[0]
     pr, fbal, zt, inv_h = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     _particle_terms(h, rho, omega, pressure, cs, divv, curlv, zeta if use_zeta else rho,
-                    use_zeta, bool(balsara), pr, fbal, zt, inv_h)
+                    use_zeta, bool(balsara), pr, fbal, zt, inv_h,
+                    1e-5 if visc == 2 else 1e-4)
     if lists is not None:
         rows, count = lists
         if count.shape[0] != n or (n and int(count.max()) > rows.shape[1]):
@@ -392,7 +417,8 @@ def hydro_subset_forces(tree, members, pos, vel, mass, h, rho, omega, pressure, 
     use_zeta = zeta is not None
     pr, fbal, zt, inv_h = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     _particle_terms(h, rho, omega, pressure, cs, divv, curlv, zeta if use_zeta else rho,
-                    use_zeta, bool(balsara), pr, fbal, zt, inv_h)
+                    use_zeta, bool(balsara), pr, fbal, zt, inv_h,
+                    1e-5 if visc == 2 else 1e-4)
     leaf_of = _leaf_of(tree.perm, tree.start, tree.end, tree.leaves, n)
     # members grouped by leaf, leaves in tree order
     order = np.argsort(leaf_of[members], kind="stable")

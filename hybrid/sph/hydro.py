@@ -174,7 +174,7 @@ class Hydro(Stage):
         if self.vsig is None or self.vsig.shape[0] != gas.n:
             self.vsig = np.zeros(gas.n)
         hydro_forces(tree, gas.pos, gas.vel, gas.mass, gas.h, gas.rho, gas.omega, gas.pressure,
-                     gas.cs, gas.divv, gas.curlv, self.box, self.kid,
+                     self._signal_speed(gas), gas.divv, gas.curlv, self.box, self.kid,
                      float(p.av_alpha), float(p.av_beta), bool(p.balsara), self.visc,
                      gas.acc, gas.du, self.vsig,
                      zeta=gas.zeta if self._use_zeta else None, lists=lists,
@@ -210,10 +210,19 @@ class Hydro(Stage):
             self.equation_of_state(gas, members)
         vsig = np.empty(gas.n)
         hydro_subset_forces(self.tree, members, gas.pos, gas.vel, gas.mass, gas.h, gas.rho,
-                            gas.omega, gas.pressure, gas.cs, gas.divv, gas.curlv, self.box,
+                            gas.omega, gas.pressure, self._signal_speed(gas), gas.divv,
+                            gas.curlv, self.box,
                             self.kid, float(p.av_alpha), float(p.av_beta), bool(p.balsara),
                             self.visc, acc, du, vsig,
                             zeta=gas.zeta if self._use_zeta else None)
+
+    def _signal_speed(self, gas) -> np.ndarray:
+        """The sound speed of the viscosity and the signal speed: the EOS's c_s, or with
+        sph.viscosity = "starsmasher" StarSmasher's c^2 = 5/3 P / rho (balAV3.f's ``gam``,
+        which it keeps at 5/3 whatever the EOS)."""
+        if self.visc != VISCOSITY_IDS["starsmasher"]:
+            return gas.cs
+        return np.sqrt(5.0 / 3.0 * gas.pressure / gas.rho)
 
     def drift(self, gas, dt: float) -> None:
         """With the averaged point-mass softening the coupling reads h on every substep, so
