@@ -6,10 +6,13 @@
 over the particles within R_fb, i.e. eq. 2.19's weights divided by each particle's own h^3
 (balAV3.f multiplies the table value at d / (R_fb/2) by ``invh3`` = 1/h_i^3 in both the sum
 ``rhoRfb`` and the term), normalised over the same set: sum_i m_i du_fb,i/dt = Edot_fb
-still. In practice the 1/h^3 weights heat the dense gas far more than "S" does: per unit
-mass a particle gets ~rho_i / <rho> times what "S" gives it (h^-3 ~ rho / m), so in a star
-passing the BH the dense core-side particles inside R_fb take most of the energy and the
-diffuse debris little; "S" spreads it by distance alone. n_fb counts the particles within
+still. Per unit mass a particle gets ~rho_i / <rho> times what "S" gives it (h^-3 ~ rho / m
+at a fixed neighbour number), normalised over the set, so S_thesis leans towards the dense
+gas; in practice the kernel's fall-off over R_fb dominates (the weights span ~1e12 from the
+centre to the edge): on the thesis scene (N = 1000, PK run's state at t = 8, 46 particles
+within R_fb) the denser half of the heated gas receives 4.6% of Edot_fb with S_thesis and
+1.8% with S, and the heating-weighted mean density is 5.7e-3 against 4.8e-3 (measured
+2026-12-17 by applying both models to that snapshot). n_fb counts the particles within
 R_fb, also while Edot_fb = 0 (``myicount``).
 """
 from __future__ import annotations
