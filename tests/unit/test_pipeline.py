@@ -124,3 +124,23 @@ def test_accretion_none_runs_byte_for_byte_as_no_accretion(scenes_dir, tmp_path)
     # the split was exercised (the BH starts inside the star)
     d = hybrid.io.diagnostics.read_diagnostics(a / "diagnostics.csv")
     assert d["n_sub"].max() > 1
+
+
+def test_thesis_starsmasher_differs_from_thesis_only_in_its_documented_keys(scenes_dir):
+    """data/scenes/thesis_starsmasher.toml is thesis.toml with StarSmasher's choices, each
+    named in its header; it builds StarSmasher's stages and runs."""
+    ours = Scene.from_toml(scenes_dir / "thesis.toml").to_dict()
+    ss_scene = Scene.from_toml(scenes_dir / "thesis_starsmasher.toml")
+    theirs = ss_scene.to_dict()
+    differ = {f"{sec}.{k}" for sec in ours for k in ours[sec]
+              if ours[sec][k] != theirs[sec][k]}
+    assert differ == {"run.name", "sph.kernel", "sph.n_neighbours", "sph.viscosity",
+                      "gravity.point_mass_softening", "bh.softening", "timestep.subcycle"}
+    header = (scenes_dir / "thesis_starsmasher.toml").read_text().split("[run]")[0]
+    for key in differ - {"run.name"}:
+        assert key in header
+    small = ss_scene.with_overrides(["star.n_particles=300", "star.relax=false",
+                                     "run.t_end=0.05", "output.diagnostics_dt=0.05"])
+    sim = hybrid.Simulation(small).run()
+    assert sim.coupling.average and sim.hydro.point_mass_zeta
+    assert np.all(np.isfinite(sim.diagnostics["e_tot"]))
