@@ -45,9 +45,9 @@ SOUND_SPEEDS = ("thesis", "eos")
 _GAMMA_THESIS = 5.0 / 3.0
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def _distances2(pos, x_bh, d2):
-    for i in nb.prange(pos.shape[0]):
+    for i in range(pos.shape[0]):
         dx = pos[i, 0] - x_bh[0]
         dy = pos[i, 1] - x_bh[1]
         dz = pos[i, 2] - x_bh[2]
@@ -55,7 +55,9 @@ def _distances2(pos, x_bh, d2):
 
 
 def distances2(pos: np.ndarray, x_bh: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """|x_i - x_BH|^2 of every gas particle (each thread writes its own entries)."""
+    """|x_i - x_BH|^2 of every gas particle. Serial, as are the models' weights: an O(N)
+    pass of a few ns per particle (~0.05 ms at N = 1e4) costs less than waking the threads
+    (a parallel launch took ~8 ms while another job held the cores, measured 2026-12-17)."""
     out = np.empty(pos.shape[0]) if out is None else out
     _distances2(pos, np.ascontiguousarray(x_bh, dtype=np.float64), out)
     return out

@@ -25,10 +25,14 @@ REFERENCE = ("Liu, Di Matteo & Feng 2016, MNRAS 458, 1402, sec. 2.3 (K: the BH's
 ACTIVE = True
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def _weights(d2, h_bh, kid, w):
-    for i in nb.prange(d2.shape[0]):
+    n = 0
+    support2 = 4.0 * h_bh * h_bh
+    for i in range(d2.shape[0]):
         w[i] = kernel_w(math.sqrt(d2[i]), h_bh, kid)
+        n += d2[i] < support2
+    return n
 
 
 def bh_smoothing_length(d2: np.ndarray, k: int) -> float:
@@ -47,5 +51,4 @@ def bh_smoothing_length(d2: np.ndarray, k: int) -> float:
 def weights(d2, h, mass, settings, kid, w) -> int:
     """W(d_i, h_BH) into w (0 outside the BH's kernel); returns the number inside."""
     h_bh = bh_smoothing_length(d2, settings.k_neighbours)
-    _weights(d2, h_bh, kid, w)
-    return int((d2 < 4.0 * h_bh * h_bh).sum())
+    return int(_weights(d2, h_bh, kid, w))

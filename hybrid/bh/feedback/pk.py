@@ -20,16 +20,21 @@ REFERENCE = "Seitanakis 2019, eq. 2.17 (PK: the particles' own kernels containin
 ACTIVE = True
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def _weights(d2, h, kid, w):
-    for i in nb.prange(d2.shape[0]):
+    n = 0
+    for i in range(d2.shape[0]):
         hi = h[i]
-        w[i] = kernel_w(math.sqrt(d2[i]), hi, kid) if d2[i] < 4.0 * hi * hi else 0.0
+        if d2[i] < 4.0 * hi * hi:
+            w[i] = kernel_w(math.sqrt(d2[i]), hi, kid)
+            n += 1
+        else:
+            w[i] = 0.0
+    return n
 
 
 def weights(d2, h, mass, settings, kid, w) -> int:
     """Each particle's unnormalised weight W(d_i, h_i) into w (0 outside its kernel);
     returns the number of particles in the set."""
-    _weights(d2, h, kid, w)
-    return int((d2 < 4.0 * h * h).sum())
+    return int(_weights(d2, h, kid, w))
 

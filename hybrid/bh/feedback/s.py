@@ -23,15 +23,20 @@ REFERENCE = ("Seitanakis 2019, eq. 2.19 (S: a kernel of support R_fb on the BH; 
 ACTIVE = True
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def _weights(d2, r_fb, kid, w):
     half = 0.5 * r_fb
     r2 = r_fb * r_fb
-    for i in nb.prange(d2.shape[0]):
-        w[i] = kernel_w(math.sqrt(d2[i]), half, kid) if d2[i] < r2 else 0.0
+    n = 0
+    for i in range(d2.shape[0]):
+        if d2[i] < r2:
+            w[i] = kernel_w(math.sqrt(d2[i]), half, kid)
+            n += 1
+        else:
+            w[i] = 0.0
+    return n
 
 
 def weights(d2, h, mass, settings, kid, w) -> int:
     """W(d_i, R_fb/2) into w (0 beyond R_fb); returns the number within R_fb."""
-    _weights(d2, settings.r_fb, kid, w)
-    return int((d2 < settings.r_fb ** 2).sum())
+    return int(_weights(d2, settings.r_fb, kid, w))

@@ -29,19 +29,21 @@ REFERENCE = ("Seitanakis 2019, eq. 2.19 as in its appendix's balAV3.f (S model: 
 ACTIVE = True
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def _weights(d2, h, r_fb, kid, w):
     half = 0.5 * r_fb
     r2 = r_fb * r_fb
-    for i in nb.prange(d2.shape[0]):
+    n = 0
+    for i in range(d2.shape[0]):
         if d2[i] < r2:
             hi = h[i]
             w[i] = kernel_w(math.sqrt(d2[i]), half, kid) / (hi * hi * hi)
+            n += 1
         else:
             w[i] = 0.0
+    return n
 
 
 def weights(d2, h, mass, settings, kid, w) -> int:
     """W(d_i, R_fb/2) / h_i^3 into w (0 beyond R_fb); returns the number within R_fb."""
-    _weights(d2, h, settings.r_fb, kid, w)
-    return int((d2 < settings.r_fb ** 2).sum())
+    return int(_weights(d2, h, settings.r_fb, kid, w))

@@ -17,14 +17,19 @@ REFERENCE = "Seitanakis 2019, eq. 2.18 (T: uniform per unit mass within R_fb)"
 ACTIVE = True
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True)
 def _weights(d2, r_fb, w):
     r2 = r_fb * r_fb
-    for i in nb.prange(d2.shape[0]):
-        w[i] = 1.0 if d2[i] < r2 else 0.0
+    n = 0
+    for i in range(d2.shape[0]):
+        if d2[i] < r2:
+            w[i] = 1.0
+            n += 1
+        else:
+            w[i] = 0.0
+    return n
 
 
 def weights(d2, h, mass, settings, kid, w) -> int:
     """1 into w within R_fb (0 beyond); returns the number within R_fb."""
-    _weights(d2, settings.r_fb, w)
-    return int((d2 < settings.r_fb ** 2).sum())
+    return int(_weights(d2, settings.r_fb, w))
