@@ -3,7 +3,9 @@
 Run at 36^3 = 46656 particles (the scene's default is 46^3 ~ 1e5) to keep the suite short.
 Measured 2026-12-16 at 093a9b7: density peak at 0.4475 vs the shock's 0.4585 (-2.4%); the
 radial density profile's L1 error against the similarity solution 0.108 (bins of 0.005 out
-to r = 0.5; the SPH shock peaks at 2.46 where the exact one jumps to 4); energy -5.2e-4.
+to r = 0.5; the SPH shock peaks at 2.46 where the exact one jumps to 4); energy -5.2e-4;
+the undisturbed density beyond r = 0.6 1.0019 (the lattice's SPH density at t = 0,
+measured 2026-12-17).
 """
 import numpy as np
 import pytest
@@ -30,13 +32,18 @@ def test_sedov_blast(scenes_dir):
     r_exact = sedov_radius(sim.t, 1.0, 1.0, 5 / 3)
     rho_exact, _, _ = sedov_profile(centres, sim.t, 1.0, 1.0, 5 / 3)
     l1 = np.mean(np.abs(profile - rho_exact))
+    # the undisturbed gas beyond the shock and its kernels (R = 0.4585, 2h ~ 0.09): the L1
+    # above is dominated by the smeared shock and let a kernel normalised 20% low pass
+    # (2026-12-17); the ambient density is 1.0019 on the lattice at t = 0 (measured)
+    ambient = float(np.mean(gas.rho[r > 0.6]))
     e = d["e_tot"]
     p_scale = np.sum(gas.mass * np.linalg.norm(gas.vel, axis=1))
     p = np.array([d["px"][-1], d["py"][-1], d["pz"][-1]])
-    # every check reported at once, so that a failure shows all four figures
+    # every check reported at once, so that a failure shows all five figures
     failed = [msg for ok, msg in (
         (abs(r_peak / r_exact - 1) <= 0.03, f"density peak at {r_peak:.4f}, shock {r_exact:.4f}"),
         (l1 < 0.22, f"L1 density error {l1:.4f}"),
+        (abs(ambient - 1.0) < 5e-3, f"ambient density {ambient:.5f}"),
         (abs(e[-1] / e[0] - 1) < 1e-3, f"total energy {e[-1] / e[0] - 1:+.2e}"),
         (np.all(np.abs(p) < 1e-12 * p_scale), "linear momentum"),
     ) if not ok]
