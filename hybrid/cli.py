@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+import warnings
 from pathlib import Path
 
 __all__ = ["main"]
@@ -56,9 +57,13 @@ def main(argv: list[str] | None = None) -> int:
     from hybrid.scene import Scene, SceneError
 
     try:
-        scene = Scene.from_toml(args.scene, args.overrides)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)   # printed as notes below
+            scene = Scene.from_toml(args.scene, args.overrides)
     except SceneError as exc:
         return _fail(str(exc))
+    for line in scene.notices:
+        sys.stderr.write(f"note: {line}\n")
     if args.command == "info":
         return _info(scene)
     from hybrid.driver import RunDirectoryError, Simulation

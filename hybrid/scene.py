@@ -20,6 +20,7 @@ import os
 from pathlib import Path
 import tomllib
 from typing import Any, Optional
+import warnings
 
 __all__ = ["Scene", "SceneError", "SECTIONS", "INITIAL_KINDS", "load_scene",
            "scene_from_dict"]
@@ -96,6 +97,11 @@ class StarParams:
     radius: float = _p(3.821, "stellar radius", lo=0.0, lo_open=True, unit="Rsun")
     point_mass: bool = _p(False, "treat the star as a REBOUND point mass (orbit only, no SPH)")
     profile: str = _p("polytrope", "'polytrope' or the path of a MESA / StarSmasher-TWIN profile")
+    profile_fallback: str = _p("none", "when star.profile names a file that is not there: "
+                               "'none' refuses the scene, 'polytrope' uses the "
+                               "star.polytrope_n polytrope of the same mass and radius and "
+                               "says so (scene.notices; the CLI prints a note)",
+                               choices=("none", "polytrope"))
     polytrope_n: float = _p(3.0, "polytropic index", lo=0.0, hi=5.0, hi_open=True)
     n_particles: int = _p(10_000, "number of SPH particles", lo=1)
     relax: bool = _p(True, "relax the star before the run")
@@ -361,6 +367,8 @@ class Scene:
     accretion: Optional[AccretionParams] = None
     # Where relative profile paths are resolved from (the TOML file's folder); not a key.
     base_dir: Path = field(default_factory=Path.cwd, repr=False, compare=False)
+    # What resolving the scene changed, one line each (a profile fallback); not a key.
+    notices: tuple = field(default=(), repr=False, compare=False)
 
     # -- construction ---------------------------------------------------------------------
     @classmethod
@@ -379,7 +387,8 @@ class Scene:
 
     def with_overrides(self, overrides: list[str]) -> "Scene":
         """A new scene with ``section.key=value`` overrides applied (and validated)."""
-        return scene_from_dict(self.to_dict(), overrides, base_dir=self.base_dir)
+        new = scene_from_dict(self.to_dict(), overrides, base_dir=self.base_dir)
+        return dataclasses.replace(new, notices=self.notices + new.notices)
 
     def replace(self, **sections) -> "Scene":
         """A validated copy with whole sections replaced (``scene.replace(bh=None)``)."""
@@ -572,8 +581,27 @@ def scene_from_dict(data: dict, overrides: list[str] | None = None, *,
             o.semimajor_axis = None
         if ("orbit", "semimajor_axis") in keys and ("orbit", "eccentricity") not in keys:
             o.eccentricity = None
-    scene = Scene(**kwargs, base_dir=base_dir or Path.cwd())
+    base_dir = base_dir or Path.cwd()
+    notices = _profile_fallback(kwargs.get("star"), base_dir)
+    for line in notices:
+        warnings.warn(line, UserWarning, stacklevel=2)
+    scene = Scene(**kwargs, base_dir=base_dir, notices=notices)
     return scene.validate()
+
+
+def _profile_fallback(star, base_dir: Path) -> tuple[str, ...]:
+    """star.profile_fallback = 'polytrope' with a profile file that is absent: the star
+    becomes the polytrope (in place, so the resolved scene says what runs); the notice."""
+    if star is None or star.profile == "polytrope" or star.profile_fallback != "polytrope":
+        return ()
+    p = Path(os.path.expandvars(os.path.expanduser(star.profile)))
+    p = p if p.is_absolute() else base_dir / p
+    if p.is_file():
+        return ()
+    star.profile = "polytrope"
+    return (f"star.profile: {p} not found; using the n = {star.polytrope_n:g} polytrope of "
+            f"{star.mass:g} Msun and {star.radius:g} Rsun instead (star.profile_fallback = "
+            "'polytrope')",)
 
 
 def load_scene(path: str | os.PathLike, overrides: list[str] | None = None) -> Scene:

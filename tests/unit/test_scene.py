@@ -1,9 +1,12 @@
 """hybrid.scene: typed sections, validation naming the key, overrides, resolved round trip."""
 import math
+from pathlib import Path
 
 import pytest
 
 from hybrid.scene import Scene, SceneError, scene_from_dict
+
+SCENES = Path(__file__).resolve().parents[2] / "data" / "scenes"
 
 ENCOUNTER = {"star": {"point_mass": True}, "bh": {}, "orbit": {"semimajor_axis": 20.0}}
 
@@ -90,3 +93,23 @@ def test_initial_kinds_come_from_one_table():
     kind = next(f for f in fields(InitialParams) if f.name == "kind")
     assert kind.metadata["choices"] == tuple(INITIAL_KINDS)
     assert set(hybrid.initial._BUILDERS) == set(INITIAL_KINDS)
+
+
+def test_profile_fallback_runs_the_polytrope_and_says_so(tmp_path):
+    import warnings
+
+    text = (SCENES / "star.toml").read_text()
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    with pytest.raises(SceneError) as err:
+        Scene.from_toml(path, ["star.profile=missing.txt"])
+    assert err.value.key == "star.profile"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        s = Scene.from_toml(path, ["star.profile=missing.txt", "star.profile_fallback=polytrope"])
+    assert s.star.profile == "polytrope" and s.profile_path() is None
+    assert len(s.notices) == 1 and "missing.txt not found" in s.notices[0]
+    assert [str(w.message) for w in caught] == list(s.notices)
+    # the resolved scene says what runs, and keeps the notice through overrides
+    assert 'profile = "polytrope"' in s.to_toml()
+    assert s.with_overrides(["star.n_particles=100"]).notices == s.notices
