@@ -104,6 +104,11 @@ class StarParams:
                                choices=("none", "polytrope"))
     polytrope_n: float = _p(3.0, "polytropic index", lo=0.0, hi=5.0, hi_open=True)
     n_particles: int = _p(10_000, "number of SPH particles", lo=1)
+    placement: str = _p("equal_mass", "'equal_mass': equal-mass particles, an hcp lattice "
+                        "stretched onto the profile (StarSmasher's equalmass = 1); "
+                        "'uniform_number': the lattice unstretched, masses proportional to "
+                        "the profile's density (StarSmasher's equalmass = 0, its default)",
+                        choices=("equal_mass", "uniform_number"))
     relax: bool = _p(True, "relax the star before the run")
     relax_time_tdyn: float = _p(15.0, "longest relaxation, in dynamical times sqrt(R^3/GM)",
                                 lo=0.0, lo_open=True)

@@ -24,7 +24,7 @@ from hybrid.scene import EOSParams, GravityParams, SceneError, SPHParams
 from hybrid.sph.density import h_from_density
 from hybrid.sph.eos import temperature_from_pressure, entropy_gas_radiation_np
 from hybrid.state import GasState
-from hybrid.stars.placement import hcp_ball, stretch_map
+from hybrid.stars.placement import hcp_ball, stretch_map, uniform_map
 from hybrid.stars.profiles import load_profile
 
 __all__ = ["build_star", "Adiabat", "cache_dir", "code_digest"]
@@ -81,7 +81,8 @@ def _key(scene, profile) -> str:
     st = scene.star
     parts = {
         "profile": profile.digest(), "mass": st.mass, "radius": st.radius,
-        "n": st.n_particles, "sph": _asdict(scene.sph or SPHParams()),
+        "n": st.n_particles, "placement": st.placement,
+        "sph": _asdict(scene.sph or SPHParams()),
         "core": [st.core_mass, st.core_softening],
         "eos": _asdict(scene.eos or EOSParams()),
         "gravity": _asdict(scene.gravity or GravityParams()),
@@ -116,9 +117,11 @@ def place_star(scene, units):
         # the gas around a softened point-mass core, in equilibrium with it
         profile = core_envelope(profile, st.core_mass, st.core_softening,
                                 KERNEL_IDS[sph.kernel])
-    pos = stretch_map(hcp_ball(st.n_particles), profile)
-    n = len(pos)
-    mass = np.full(n, profile.mass / n)
+    if st.placement == "uniform_number":
+        pos, mass = uniform_map(hcp_ball(st.n_particles), profile)
+    else:
+        pos = stretch_map(hcp_ball(st.n_particles), profile)
+        mass = np.full(len(pos), profile.mass / len(pos))
     r = np.linalg.norm(pos, axis=1)
     rho, p, mu = profile.at(r)
     eos = scene.eos or EOSParams()

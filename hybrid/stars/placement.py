@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["hcp_ball", "hcp_block", "stretch_map"]
+__all__ = ["uniform_map", "hcp_ball", "hcp_block", "stretch_map"]
 
 
 def hcp_ball(n: int) -> np.ndarray:
@@ -68,3 +68,18 @@ def stretch_map(unit_ball: np.ndarray, profile) -> np.ndarray:
     r = profile.radius_enclosing(q)
     scale = np.where(r0 > 0, r / np.where(r0 > 0, r0, 1.0), 0.0)
     return unit_ball * scale[:, None]
+
+
+def uniform_map(unit_ball: np.ndarray, profile) -> tuple[np.ndarray, np.ndarray]:
+    """The unit ball's points scaled to the profile's radius, unstretched (uniform number
+    density), with masses proportional to the profile's density at each point and summing
+    to its mass (StarSmasher's equalmass = 0: m_i ~ rho^(1 - equalmass)). The outermost
+    points sit no further out than stretch_map puts them, where rho > 0. Returns (pos, mass)."""
+    r0 = np.linalg.norm(unit_ball, axis=1)
+    n = len(r0)
+    q = np.clip(r0**3, 0.0, 1.0 - 0.5 / n)
+    r = profile.radius * np.cbrt(q)
+    scale = np.where(r0 > 0, r / np.where(r0 > 0, r0, 1.0), 0.0)
+    pos = unit_ball * scale[:, None]
+    rho = profile.at(r)[0]
+    return pos, rho * (profile.mass / rho.sum())

@@ -136,7 +136,7 @@ def test_thesis_starsmasher_differs_from_thesis_only_in_its_documented_keys(scen
               if ours[sec][k] != theirs[sec][k]}
     assert differ == {"run.name", "sph.kernel", "sph.n_neighbours", "sph.viscosity",
                       "gravity.point_mass_softening", "bh.softening", "timestep.subcycle",
-                      "star.profile", "star.profile_fallback"}
+                      "star.profile", "star.profile_fallback", "star.placement"}
     # the thesis's TWIN star beside the project (tests/conftest.py: a failure under CI)
     assert ss_scene.profile_path() is not None or ss_scene.notices
     header = (scenes_dir / "thesis_starsmasher.toml").read_text().split("[run]")[0]

@@ -155,3 +155,27 @@ def test_star_cache_key_includes_the_code(monkeypatch, scenes_dir):
     key = build._key(scene, prof)
     monkeypatch.setattr(build, "code_digest", lambda: "edited")
     assert build._key(scene, prof) != key
+
+
+def test_uniform_number_placement_weights_masses_by_density():
+    """star.placement = "uniform_number" (StarSmasher's equalmass = 0): an unstretched hcp
+    ball with m_i ~ rho(r_i), summing to M; the mass radii follow the profile (measured
+    2026-12-17, n = 3 polytrope, N = 3000: 1.0e-3 at f = 0.5, 3.5e-3 at 0.9, 1.1e-3 at
+    0.99; the dense centre holds few particles, so f = 0.1 is 6% off)."""
+    from hybrid.stars.placement import uniform_map
+
+    prof = polytrope_profile(3.0, 8.0, 3.821)
+    pos, m = uniform_map(hcp_ball(3000), prof)
+    r = np.linalg.norm(pos, axis=1)
+    assert m.sum() == pytest.approx(8.0, rel=1e-14) and r.max() < 3.821
+    ratio = m / prof.at(r)[0]
+    np.testing.assert_allclose(ratio, ratio[0], rtol=1e-12)
+    o = np.argsort(r)
+    cm = np.cumsum(m[o]) / m.sum()
+    for f, tol in ((0.5, 3e-3), (0.9, 1e-2), (0.99, 4e-3)):
+        assert r[o][np.searchsorted(cm, f)] == pytest.approx(prof.radius_enclosing(f),
+                                                             rel=tol), f
+    # number density uniform: the ball's points, only scaled
+    np.testing.assert_allclose(np.sort(r)[[1499, 2699]] / 3.821,
+                               np.sort(np.linalg.norm(hcp_ball(3000), axis=1))[[1499, 2699]],
+                               rtol=1e-12)
