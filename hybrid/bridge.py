@@ -98,6 +98,9 @@ class Bridge:
 
     def describe(self) -> str:
         limits = f"Courant, force and du/dt limits, C = {self.hydro.p.courant:g}"
+        for stage in self.limiters:
+            if stage.TIMESTEP_DOC:
+                limits += f"; {stage.TIMESTEP_DOC}"
         if self.coupling is None:
             return limits
         p = self.p

@@ -65,6 +65,9 @@ class Stage:
         (the hydro's h with the averaged point-mass softening, which the coupling reads on
         every substep)."""
 
+    #: one line for ``hybrid info`` on the step limit of ``timesteps`` ("" for none)
+    TIMESTEP_DOC: str = ""
+
     def timesteps(self, gas, points):
         """Each particle's step limit from this stage's physics ((N,) array), or None for
         none; the Bridge takes the smallest of every stage's limits (hybrid.bridge)."""

@@ -61,6 +61,7 @@ class AccretionFeedback(Stage):
     (a module of hybrid.bh.feedback)."""
 
     level = "slow"
+    TIMESTEP_DOC = "feedback heating C u / du_fb"
 
     def __init__(self, scene, units, model, kid: int):
         acc = scene.accretion
