@@ -143,7 +143,8 @@ def _info(scene) -> int:
         for ref in s.references():
             print(f"#          {ref}")
     if stages.hydro is not None:
-        bridge = Bridge(scene.timestep, stages.hydro, stages.gravity, stages.coupling)
+        bridge = Bridge(scene.timestep, stages.hydro, stages.gravity, stages.coupling,
+                        stages.limiters)
         print(f"#   step   {bridge.describe()}")
     return 0
 

@@ -77,9 +77,9 @@ class Simulation:
             self.stages.hydro.set_box(box)  # a test box's period comes with its particles
         self.points: Optional[PointMasses] = (
             self.stages.nbody.start(pts) if pts is not None else None)
-        limiters = (self.stages.accretion,) if self.stages.accretion is not None else ()
         self.bridge = (Bridge(scene.timestep, self.stages.hydro, self.stages.gravity,
-                              self.stages.coupling, limiters) if gas is not None else None)
+                              self.stages.coupling, self.stages.limiters)
+                       if gas is not None else None)
         self.state = RunState(gas=gas)
         self._callbacks: list[Callable] = []
         self._rows: dict[str, list] = {c: [] for c in COLUMNS}

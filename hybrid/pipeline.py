@@ -58,6 +58,13 @@ class Stages:
         """The stages that act on the gas (slow and fast), in step order."""
         return tuple(s for s in self.all if s.level in ("slow", "fast"))
 
+    @property
+    def limiters(self) -> tuple[Stage, ...]:
+        """The stages with a step limit of their own (Stage.timesteps), beyond the hydro's
+        and the point masses' proximity limits that the Bridge applies itself."""
+        return tuple(s for s in self.forces if s is not self.hydro
+                     and type(s).timesteps is not Stage.timesteps)
+
     def names(self) -> list[str]:
         return [s.name for s in self.all]
 
