@@ -589,10 +589,23 @@ def scene_from_dict(data: dict, overrides: list[str] | None = None, *,
             o.eccentricity = None
     base_dir = base_dir or Path.cwd()
     notices = _profile_fallback(kwargs.get("star"), base_dir)
+    notices += _split_notices(kwargs)
     for line in notices:
         warnings.warn(line, UserWarning, stacklevel=2)
     scene = Scene(**kwargs, base_dir=base_dir, notices=notices)
     return scene.validate()
+
+
+def _split_notices(sections: dict) -> tuple[str, ...]:
+    """The averaged point-mass softening with the fast/slow split is first order in the step
+    (the coupling is fast, its h-dependence through zeta slow; docs/scenes.md): say so."""
+    g, ts = sections.get("gravity"), sections.get("timestep") or TimestepParams()
+    if g is None or g.point_mass_softening != "average" or not ts.subcycle \
+            or sections.get("bh") is None:
+        return ()
+    return ("gravity.point_mass_softening = 'average' with timestep.subcycle = true: the "
+            "energy error is first order in the step (measured, docs/scenes.md); set "
+            "timestep.subcycle = false for second order",)
 
 
 def _profile_fallback(star, base_dir: Path) -> tuple[str, ...]:

@@ -137,7 +137,7 @@ def _averaged_scene(extra=()):
     return hybrid.Scene.from_toml(scenes / "thesis.toml", [
         "star.n_particles=300", "star.relax=false", "orbit.periastron=1.0",
         "orbit.separation=2.0", "bh.softening=1.0", "gravity.point_mass_softening=average",
-        *extra])
+        "timestep.subcycle=false", *extra])
 
 
 @pytest.mark.parametrize("with_zeta", [True, False])
@@ -188,7 +188,7 @@ def test_averaged_softening_conserves_energy():
     2026-12-17), against 0.14 without the grad-h term."""
     import hybrid
 
-    sim = hybrid.Simulation(_averaged_scene(["timestep.subcycle=false", "run.t_end=0.4",
+    sim = hybrid.Simulation(_averaged_scene(["run.t_end=0.4",
                                              "output.diagnostics_dt=0.02"])).run()
     e = sim.diagnostics["e_tot"]
     assert np.max(np.abs(e / e[0] - 1)) < 1e-3

@@ -113,3 +113,15 @@ def test_profile_fallback_runs_the_polytrope_and_says_so(tmp_path):
     # the resolved scene says what runs, and keeps the notice through overrides
     assert 'profile = "polytrope"' in s.to_toml()
     assert s.with_overrides(["star.n_particles=100"]).notices == s.notices
+
+
+def test_averaged_softening_with_the_split_comes_with_a_notice():
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        split = Scene.from_toml(SCENES / "thesis.toml", ["gravity.point_mass_softening=average"])
+        single = Scene.from_toml(SCENES / "thesis_starsmasher.toml")
+    assert len(split.notices) == 1 and "first order" in split.notices[0]
+    assert not any("first order" in n for n in single.notices)
+    assert any("first order" in str(w.message) for w in caught)
