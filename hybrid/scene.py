@@ -513,9 +513,14 @@ class Scene:
         return out
 
     def to_toml(self) -> str:
-        """The fully resolved scene as TOML text."""
+        """The fully resolved scene as TOML text; a tabulated star.profile as its absolute
+        path (a relative one is resolved from the scene file's folder, which a copy of the
+        text in a run directory or a snapshot does not share)."""
         lines = ["# hybrid scene, fully resolved", ""]
-        for name, values in self.to_dict().items():
+        resolved = self.to_dict()
+        if self.profile_path() is not None:
+            resolved["star"]["profile"] = str(self.profile_path().resolve())
+        for name, values in resolved.items():
             lines.append(f"[{name}]")
             cls = SECTIONS[name]
             docs = {f.name: f.metadata.get("doc", "") + (f" [{f.metadata['unit']}]"

@@ -125,3 +125,16 @@ def test_averaged_softening_with_the_split_comes_with_a_notice():
     assert len(split.notices) == 1 and "first order" in split.notices[0]
     assert not any("first order" in n for n in single.notices)
     assert any("first order" in str(w.message) for w in caught)
+
+
+def test_resolved_scene_keeps_a_profile_path_that_works_from_anywhere(tmp_path):
+    prof = tmp_path / "star" / "p.txt"
+    prof.parent.mkdir()
+    prof.write_text("0 0 1e17 10 0.7 0.28\n1.99e33 6.96e10 1e3 1e-6 0.7 0.28\n")
+    (tmp_path / "star" / "s.toml").write_text((SCENES / "star.toml").read_text())
+    s = Scene.from_toml(tmp_path / "star" / "s.toml", ["star.profile=p.txt"])
+    run = tmp_path / "elsewhere"
+    run.mkdir()
+    s.write(run / "scene.toml")
+    back = Scene.from_toml(run / "scene.toml")
+    assert back.profile_path() == prof.resolve()
