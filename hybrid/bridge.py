@@ -104,8 +104,13 @@ class Bridge:
         if self.coupling is None:
             return limits
         p = self.p
-        limits += (f"; point-mass proximity r/v, sqrt(r/a) x {p.proximity_factor:g} "
-                   "(StarSmasher dt5, dt6)")
+        if p.proximity == "starsmasher":
+            limits += (f"; StarSmasher's compact-object limit 1/(v/(cn5 r) + sqrt(a/r)/cn6), "
+                       f"r^2 = d^2 + cn7 eps^2, cn5 = {p.cn5:g}, cn6 = {p.cn6:g}, "
+                       f"cn7 = {p.cn7:g} (tstep.f)")
+        else:
+            limits += (f"; point-mass proximity r/v, sqrt(r/a) x {p.proximity_factor:g} "
+                       "(StarSmasher dt5, dt6)")
         if p.subcycle:
             limits += (f"; the coupling, and the hydro pairs and near-field self-gravity of up "
                        f"to the fastest {p.subcycle_fraction:g} of the gas, take substeps "
@@ -156,7 +161,12 @@ class Bridge:
             if limit is not None:
                 np.minimum(d, limit, out=d)
         d_sub = float(d.min())
-        if coupling is not None:
+        if coupling is not None and p.proximity == "starsmasher":
+            prox = coupling.starsmasher_timesteps(gas, points, gas.acc + coupling.acc, p.cn5,
+                                                  p.cn6, p.cn7)
+            d_sub = min(d_sub, p.substep_factor * float(prox.min()))
+            np.minimum(d, prox, out=d)
+        elif coupling is not None:
             prox = coupling.proximity_timesteps(gas, points)
             # gas orbiting inside the softening of a point mass has omega dt = C f: KDK's
             # energy error there scales as (C f)^2 and the well is deep, so f < 1

@@ -212,6 +212,16 @@ class TimestepParams:
                                   "gas whose hydro pairs also take the substeps (the "
                                   "particles with the shortest steps, near the point masses)",
                                   lo=0.0, hi=1.0)
+    proximity: str = _p("hybrid", "the proximity limits: 'hybrid' (each gas particle's r / v "
+                        "and sqrt(r / a) to each point mass, softened, x sph.courant x "
+                        "proximity_factor) or 'starsmasher' (tstep.f's limit of a compact "
+                        "object: 1 / (v / (cn5 r) + sqrt(a / r) / cn6) with r^2 = d^2 + cn7 "
+                        "eps^2 and v, a relative)", choices=("hybrid", "starsmasher"))
+    cn5: float = _p(0.02, "StarSmasher's cn5 (timestep.proximity = 'starsmasher')", lo=0.0,
+                    lo_open=True)
+    cn6: float = _p(0.02, "StarSmasher's cn6 (timestep.proximity = 'starsmasher')", lo=0.0,
+                    lo_open=True)
+    cn7: float = _p(4.0, "StarSmasher's cn7 (timestep.proximity = 'starsmasher')", lo=0.0)
     substep_factor: float = _p(0.25, "with timestep.subcycle, the proximity limits of the "
                                "substeps (and of a global step when no split pays) are "
                                "those of the step times this (gas orbiting deep in a point "

@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from hybrid.gravity.point_mass import point_mass_forces, point_mass_timesteps
+from hybrid.gravity.point_mass import (point_mass_forces, point_mass_timesteps,
+                                       starsmasher_timesteps)
 from hybrid.stage import Stage
 
 __all__ = ["PointMassCoupling"]
@@ -61,6 +62,21 @@ class PointMassCoupling(Stage):
     def energy(self, gas, points) -> float:
         """The coupling energy E_c = sum_i m_i phi_pm(x_i) of the last compute."""
         return self.energy_c
+
+    def starsmasher_timesteps(self, gas, points, acc, cn5, cn6, cn7) -> np.ndarray:
+        """StarSmasher's compact-object limit per gas particle (hybrid.gravity.point_mass.
+        starsmasher_timesteps): ``acc`` the gas's total acceleration; each point mass's is
+        the gas's pull (the last compute) plus the other point masses' (unsoftened, as
+        REBOUND has them)."""
+        x, m = points.positions(), points.masses()
+        pm_acc = np.array(self.pm_acc, dtype=np.float64)
+        for k in range(len(m)):
+            d = x - x[k]
+            r = np.sqrt((d * d).sum(axis=1))
+            r[k] = np.inf
+            pm_acc[k] += (m[:, None] * d / r[:, None] ** 3).sum(axis=0)
+        return starsmasher_timesteps(gas.pos, gas.vel, acc, x, points.velocities(), pm_acc,
+                                     points.softenings, cn5, cn6, cn7)
 
     def proximity_timesteps(self, gas, points) -> np.ndarray:
         """The proximity limit of each gas particle (before the Courant factor):

@@ -37,7 +37,8 @@ import numpy as np
 from hybrid.kernels import force_factor, potential_factor
 from hybrid.parallel import POINT_MASS_CHUNK, add_item_sums
 
-__all__ = ["point_mass_forces", "point_mass_timestep", "point_mass_timesteps"]
+__all__ = ["point_mass_forces", "point_mass_timestep", "point_mass_timesteps",
+           "starsmasher_timesteps"]
 
 
 @nb.njit(cache=True, inline="always")
@@ -167,3 +168,39 @@ def point_mass_timestep(pos, vel, pm_pos, pm_vel, pm_mass, pm_soft, kid) -> floa
     dt = point_mass_timesteps(pos, vel, pm_pos, pm_vel, pm_mass, pm_soft, kid)
     return float(dt.min()) if dt.size else math.inf
 
+
+
+@nb.njit(cache=True, parallel=True)
+def _starsmasher_timesteps(pos, vel, acc, pm_pos, pm_vel, pm_acc, pm_soft, cn5, cn6, cn7, out):
+    npm = pm_pos.shape[0]
+    for i in nb.prange(pos.shape[0]):
+        best = np.inf
+        for k in range(npm):
+            _, _, _, d = _separation(pos, i, pm_pos, k)
+            r = math.sqrt(d * d + cn7 * pm_soft[k] * pm_soft[k])
+            vx = vel[i, 0] - pm_vel[k, 0]
+            vy = vel[i, 1] - pm_vel[k, 1]
+            vz = vel[i, 2] - pm_vel[k, 2]
+            ax = acc[i, 0] - pm_acc[k, 0]
+            ay = acc[i, 1] - pm_acc[k, 1]
+            az = acc[i, 2] - pm_acc[k, 2]
+            v = math.sqrt(vx * vx + vy * vy + vz * vz)
+            a = math.sqrt(ax * ax + ay * ay + az * az)
+            rate = v / (cn5 * r) + math.sqrt(a / r) / cn6 if r > 0.0 else 0.0
+            if rate > 0.0:
+                best = min(best, 1.0 / rate)
+        out[i] = best
+
+
+def starsmasher_timesteps(pos, vel, acc, pm_pos, pm_vel, pm_acc, pm_soft, cn5, cn6, cn7):
+    """StarSmasher's step limit of a compact object (tstep.f, dt_co) as a limit per gas
+    particle j: 1 / (1/dt5 + 1/dt6), dt5 = cn5 r / v, dt6 = cn6 (r / a)^(1/2), with
+    r = (d^2 + cn7 eps_k^2)^(1/2) (eps_k the point mass's softening, StarSmasher's hco),
+    v and a the particle's velocity and acceleration relative to the point mass's; the
+    smallest over the point masses (inf where v = a = 0). Not multiplied by a Courant
+    factor: cn5 and cn6 are StarSmasher's own."""
+    out = np.empty(pos.shape[0])
+    f = lambda a: np.ascontiguousarray(a, np.float64)  # noqa: E731
+    _starsmasher_timesteps(f(pos), f(vel), f(acc), f(pm_pos), f(pm_vel), f(pm_acc),
+                           f(pm_soft), float(cn5), float(cn6), float(cn7), out)
+    return out

@@ -192,3 +192,28 @@ def test_averaged_softening_conserves_energy():
                                              "output.diagnostics_dt=0.02"])).run()
     e = sim.diagnostics["e_tot"]
     assert np.max(np.abs(e / e[0] - 1)) < 1e-3
+
+
+def test_starsmasher_compact_object_limit_equals_tstep():
+    """timestep.proximity = "starsmasher": StarSmasher's tstep.f loop for the compact object
+    (i = ntot) over all particles j, transcribed: the smallest of our per-particle limits is
+    its dt_co."""
+    from hybrid.gravity.point_mass import starsmasher_timesteps
+
+    rng = np.random.default_rng(8)
+    n = 500
+    x, v, a = rng.normal(0, 2, (n, 3)), rng.normal(0, 0.5, (n, 3)), rng.normal(0, 3, (n, 3))
+    xb, vb, ab = np.array([0.2, -0.1, 0.0]), np.array([0.3, 0.0, 0.1]), np.array([0.5, 0, 0])
+    cn5, cn6, cn7, hco = 0.02, 0.02, 4.0, 1.0
+    mydt = 1e30
+    for j in range(n):
+        rij = (((xb - x[j]) ** 2).sum() + cn7 * hco**2) ** 0.5
+        vij = (((vb - v[j]) ** 2).sum()) ** 0.5
+        vdotij = (((ab - a[j]) ** 2).sum()) ** 0.5
+        dtivel = cn5 * rij / vij
+        dtiacc = cn6 * (rij / vdotij) ** 0.5
+        mydt = min(mydt, (1.0 / dtivel + 1.0 / dtiacc) ** -1.0)
+    ours = starsmasher_timesteps(x, v, a, xb[None], vb[None], ab[None], np.array([hco]),
+                                 cn5, cn6, cn7)
+    assert ours.min() == pytest.approx(mydt, rel=1e-13)
+    assert ours.shape == (n,) and np.all(ours > 0)
