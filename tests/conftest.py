@@ -1,5 +1,5 @@
-"""Shared fixtures: paths to the shipped scenes and the shared reference data, and the test
-session's own relaxed-star cache."""
+"""Shared fixtures: paths to the shipped scenes and the shared reference data, and a
+relaxed-star cache of the test run's own."""
 import os
 from pathlib import Path
 
@@ -20,8 +20,8 @@ def _under_ci() -> bool:
 
 @pytest.fixture(scope="session", autouse=True)
 def session_star_cache(tmp_path_factory):
-    """Relaxed stars of this test session only: each distinct star is relaxed once per test
-    session, so a change to the relaxation or the hydro is tested on stars it made, never
+    """Relaxed stars of this pytest run only: each distinct star is relaxed once per run of
+    the suite, so a change to the relaxation or the hydro is tested on stars it made, never
     answered from a warm ~/.cache/hybrid. Subprocesses of the tests inherit it."""
     old = os.environ.get("HYBRID_CACHE")
     path = tmp_path_factory.mktemp("hybrid-cache")

@@ -137,8 +137,6 @@ def test_thesis_starsmasher_differs_from_thesis_only_in_its_documented_keys(scen
     assert differ == {"run.name", "sph.kernel", "sph.n_neighbours", "sph.viscosity",
                       "gravity.point_mass_softening", "bh.softening", "timestep.subcycle",
                       "star.profile", "star.profile_fallback", "star.placement"}
-    # the thesis's TWIN star beside the project (tests/conftest.py: a failure under CI)
-    assert ss_scene.profile_path() is not None or ss_scene.notices
     header = (scenes_dir / "thesis_starsmasher.toml").read_text().split("[run]")[0]
     for key in differ - {"run.name"}:
         assert key in header
@@ -147,3 +145,10 @@ def test_thesis_starsmasher_differs_from_thesis_only_in_its_documented_keys(scen
     sim = hybrid.Simulation(small).run()
     assert sim.coupling.average and sim.hydro.point_mass_zeta
     assert np.all(np.isfinite(sim.diagnostics["e_tot"]))
+
+
+def test_thesis_starsmasher_runs_the_thesis_twin_star(scenes_dir, twin_profile):
+    """Its star.profile finds the TWIN model beside the project (no fallback)."""
+    scene = Scene.from_toml(scenes_dir / "thesis_starsmasher.toml")
+    assert scene.profile_path().resolve() == twin_profile.resolve()
+    assert not scene.notices
