@@ -120,8 +120,21 @@ class Bridge:
 
     # -- per-particle arrays ----------------------------------------------------------------
     def reorder(self, order: np.ndarray) -> None:
+        """The gas was permuted by ``order``, or reduced to it (a sink swallowed the rest,
+        mid-step): the split's arrays follow, and the step's members and their neighbours
+        are renumbered (the swallowed ones dropped)."""
         if self.state is not None:
+            n_old = self.state.fast.shape[0]
             self.state.reorder(order)
+            new = np.full(n_old, -1, np.int64)
+            new[order] = np.arange(len(order))
+            if self._members.size:
+                m = new[self._members]
+                self._members = m[m >= 0]
+            if self._nbrs is not None and self._nbrs.size:
+                nb = new[self._nbrs]
+                kept = nb >= 0
+                self._nbrs, self._rho0, self._h0 = nb[kept], self._rho0[kept], self._h0[kept]
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The split's per-particle arrays (checkpoints)."""
@@ -236,9 +249,9 @@ class Bridge:
         (Hydro.predict_density); their Balsara factors stay those of the full pass."""
         sp = self.state
         self._members = np.flatnonzero(sp.fast)
-        if self._members.size:
-            self._nbrs = np.flatnonzero((sp.du_fast != 0.0) & ~sp.fast)
-            self._rho0, self._h0 = gas.rho[self._nbrs], gas.h[self._nbrs]
+        self._nbrs = np.flatnonzero((sp.du_fast != 0.0) & ~sp.fast) if self._members.size \
+            else np.empty(0, np.int64)
+        self._rho0, self._h0 = gas.rho[self._nbrs], gas.h[self._nbrs]
 
     def kick_members(self, gas, dt: float) -> None:
         """Kick the gas over dt with the fast particles' pairs."""

@@ -229,6 +229,7 @@ class Simulation:
             self._fast_forces()
             bridge.substep(gas, self.points, (k + 1) * h, half, h)
             self._kick_fast(0.5 * h)
+        self._accrete(dt)
         # the slow forces need v and u at the end of the step: predict them with the old
         # derivatives
         v_half, u_half = gas.vel.copy(), gas.u.copy()
@@ -242,6 +243,22 @@ class Simulation:
         gas.u[:] = u_half + half * du_close
         if np.any(gas.u < 0.0):
             self._crash("negative internal energy (step too long for du/dt)")
+
+    def _accrete(self, dt: float) -> None:
+        """Let the stages that take gas out (a sink, hybrid.bh.sink) do so, after the drift
+        and before the closing forces: the closing forces then see only the gas that is
+        left, so every force of the step is a sum of equal and opposite pairs. The fast
+        forces are evaluated again for the grown BH and the gas that is left (what the next
+        step's first kick uses)."""
+        gone = []
+        for stage in self.stages.forces:
+            idx = stage.accrete(self.state.gas, self.points, self.state, dt)
+            if idx is not None and len(idx):
+                gone.append(idx)
+        if gone:
+            keep = np.setdiff1d(np.arange(self.state.gas.n), np.concatenate(gone))
+            self._take(keep)
+            self._fast_forces()
 
     def _forces(self) -> None:
         """All forces at the current state, and the split of the next step."""
@@ -265,9 +282,12 @@ class Simulation:
     def _sort(self) -> None:
         """Put the particles in tree order (neighbour walks then read memory in sequence);
         every per-particle array of the stages and the split follows."""
-        gas = self.state.gas
-        order = self.hydro.spatial_order(gas)
-        gas.reorder(order)
+        self._take(self.hydro.spatial_order(self.state.gas))
+
+    def _take(self, order: np.ndarray) -> None:
+        """Keep the particles ``order`` in that order (a permutation: a sort; fewer: the
+        others removed) in the gas, every stage's per-particle arrays and the split."""
+        self.state.gas.reorder(order)
         for stage in self.stages:
             stage.reorder(order)
         self.bridge.reorder(order)

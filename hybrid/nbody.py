@@ -97,6 +97,15 @@ class PointMasses:
     def set_velocities(self, v: np.ndarray) -> None:
         self._sim.set_serialized_particle_data(vxvyvz=np.ascontiguousarray(v, np.float64))
 
+    def set_particle(self, k: int, mass: float, position, velocity) -> None:
+        """Point mass k's new mass, position and velocity (a sink that swallowed gas,
+        hybrid.bh.sink). IAS15's step history only seeds its predictor, so a change
+        between steps is as safe as the Bridge's kicks."""
+        p = self._sim.particles[int(k)]
+        p.m = float(mass)
+        p.x, p.y, p.z = (float(c) for c in position)
+        p.vx, p.vy, p.vz = (float(c) for c in velocity)
+
     # -- evolution ---------------------------------------------------------------------------
     def integrate(self, t: float) -> None:
         """Advance to exactly time t with IAS15 (a lone point mass: the exact straight line,

@@ -8,6 +8,7 @@ in step order; a section that is absent builds no stage and costs nothing:
 * ``gravity.tree`` / ``gravity.direct`` (hybrid.gravity.self_gravity): with [gravity] and
   gravity.self_gravity = true;
 * ``gravity.point_mass`` (hybrid.gravity.coupling): gas and point masses together;
+* ``bh.sink`` (hybrid.bh.sink): with accretion.sink = true, the BH swallows gas;
 * the accretion feedback on the BH (hybrid.bh): with [accretion] and a model other than
   "none";
 * ``nbody.ias15`` (hybrid.nbody): when the scene has point masses (the BH, a point-mass
@@ -21,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional
 
-from hybrid.bh import build_accretion_stage
+from hybrid.bh import build_accretion_stages
 from hybrid.gravity.coupling import PointMassCoupling
 from hybrid.gravity.self_gravity import SelfGravity
 from hybrid.nbody import IAS15
@@ -42,6 +43,7 @@ class Stages:
     hydro: Optional[Hydro] = None
     gravity: Optional[SelfGravity] = None
     coupling: Optional[PointMassCoupling] = None
+    sink: Optional[Stage] = None
     accretion: Optional[Stage] = None
     nbody: Optional[IAS15] = None
 
@@ -89,9 +91,13 @@ def build_stages(scene, units=None, box=None) -> Stages:
             gravity = SelfGravity(scene.gravity or GravityParams(), hydro.kid, hydro)
         if kinds:
             coupling = PointMassCoupling(hydro.kid, average=average)
-    accretion = build_accretion_stage(scene, units, hydro) if hydro is not None else None
+    sink = accretion = None
+    if hydro is not None:
+        sink, accretion = build_accretion_stages(scene, units, hydro, gravity is not None,
+                                                 coupling is not None and coupling.average)
     if kinds:
         nbody = IAS15(kinds)
-    stages = tuple(s for s in (hydro, gravity, coupling, accretion, nbody) if s is not None)
-    return Stages(stages, hydro=hydro, gravity=gravity, coupling=coupling,
+    stages = tuple(s for s in (hydro, gravity, coupling, sink, accretion, nbody)
+                   if s is not None)
+    return Stages(stages, hydro=hydro, gravity=gravity, coupling=coupling, sink=sink,
                   accretion=accretion, nbody=nbody)

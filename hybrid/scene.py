@@ -254,6 +254,23 @@ class AccretionParams:
     sound_speed: str = _p("thesis", "sound speed at the BH: thesis (5/3 <P/rho>, as the "
                           "thesis's code) or eos (<Gamma_1 P/rho> of the EOS)",
                           choices=("thesis", "eos"))
+    sink: bool = _p(False, "the BH swallows gas (Bate, Bonnell & Price 1995, as Phantom): "
+                    "within f_acc r_acc always, within r_acc when bound to it, more bound to "
+                    "it than to any other point mass and with j < sqrt(G M r_acc); mass, "
+                    "momentum and angular momentum go to the BH (its mass grows), the energy "
+                    "to the ledger e_acc_cum")
+    r_acc: float = _p(0.0, "accretion radius of the sink; 0: 2 bh.softening (where the "
+                      "BH's softened pull departs from Newton's)", lo=0.0, unit="Rsun")
+    f_acc: float = _p(0.8, "fraction of r_acc inside which gas is swallowed unchecked "
+                      "(Phantom's f_acc)", lo=0.0, lo_open=True, hi=1.0)
+    rate: str = _p("bondi", "the accretion rate that powers the feedback: bondi (Bondi-Hoyle "
+                   "at the BH, eqs. 2.14-2.15, as the thesis) or sink (the mass the sink "
+                   "swallowed over the step), both capped at alpha_edd Mdot_Edd",
+                   choices=("bondi", "sink"))
+
+    def accretion_radius(self, bh) -> float:
+        """r_acc, or 2 bh.softening when r_acc = 0 [Rsun]."""
+        return self.r_acc if self.r_acc > 0.0 else 2.0 * bh.softening
 
 
 @dataclass
@@ -481,12 +498,20 @@ class Scene:
             raise SceneError("gravity.self_gravity", f"initial.kind = {kind!r} is a periodic "
                              "box; self-gravity is open-boundary only (set it false or "
                              "remove [gravity])")
-        if self.accretion is not None and self.accretion.model != "none":
+        acc = self.accretion
+        if acc is not None and (acc.model != "none" or acc.sink):
+            key = "accretion.model" if acc.model != "none" else "accretion.sink"
             if self.bh is None:
-                raise SceneError("accretion.model", "needs a [bh] section")
+                raise SceneError(key, "needs a [bh] section")
             if not self.has_gas:
-                raise SceneError("accretion.model", "needs SPH gas to feed the BH (a star "
-                                 "that is not a point mass)")
+                raise SceneError(key, "needs SPH gas to feed the BH (a star that is not a "
+                                 "point mass)")
+        if acc is not None and acc.sink and acc.accretion_radius(self.bh) <= 0.0:
+            raise SceneError("accretion.r_acc", "must be > 0 Rsun (or bh.softening > 0 for "
+                             "its default, 2 bh.softening)")
+        if acc is not None and acc.rate == "sink" and not acc.sink:
+            raise SceneError("accretion.rate", "'sink' needs accretion.sink = true (the rate "
+                             "is the mass the sink swallows)")
         return self
 
     def _validate_orbit(self):

@@ -11,7 +11,7 @@ Levels (the r-RESPA split of hybrid.bridge):
 
 * ``"slow"``: ``compute`` writes (the first slow stage) or adds to gas.acc and gas.du, once
   per step at the full force evaluation (hydro, self-gravity, the accretion feedback on the
-  BH); the Bridge takes the part of the pair forces that involves the fast particles
+  BH); a sink (hybrid.bh.sink) acts once per step too, through ``accrete``; the Bridge takes the part of the pair forces that involves the fast particles
   (``subset``) onto the coupling substeps;
 * ``"fast"``: ``compute`` fills the stage's own derivatives after every coupling substep and
   ``kick`` applies them over a half substep (gas <-> point-mass gravity);
@@ -71,6 +71,13 @@ class Stage:
     def timesteps(self, gas, points):
         """Each particle's step limit from this stage's physics ((N,) array), or None for
         none; the Bridge takes the smallest of every stage's limits (hybrid.bridge)."""
+        return None
+
+    def accrete(self, gas, points, run, dt: float):
+        """After the step's drift, before its closing forces: the indices of the gas
+        particles this stage takes out of the gas (a sink swallowing them, having handed
+        their mass, momentum and energy to the point masses and the run's ledgers), or None.
+        The driver removes them from the gas, every stage and the split."""
         return None
 
     def end_step(self, run, dt: float) -> None:

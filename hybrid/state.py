@@ -110,6 +110,13 @@ class RunState:
     dt: float = 0.0
     n_sub: int = 1                 # coupling substeps in the last step (hybrid.driver)
     e_fb_cum: float = 0.0          # cumulative feedback energy injected [E_unit]
+    # the sink's ledgers (hybrid.bh.sink): what left the gas with the swallowed particles
+    e_acc_cum: float = 0.0         # energy [E_unit]: e_tot + e_acc_cum - e_fb_cum is conserved
+    m_acc_cum: float = 0.0         # mass [Msun] (now in the BH's mass)
+    n_acc: int = 0                 # particles
+    bh_spin_x: float = 0.0         # the BH's spin: the swallowed gas's orbital angular
+    bh_spin_y: float = 0.0         # momentum about it [Msun Rsun^2 / t_unit] (in the
+    bh_spin_z: float = 0.0         # angular momentum balance with gas and point masses)
     n_snapshot: int = 0            # index of the next snapshot file
     next_snapshot: float = 0.0
     next_diagnostics: float = 0.0

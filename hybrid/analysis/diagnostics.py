@@ -4,8 +4,11 @@ hybrid.io.diagnostics.COLUMNS, code units).
 * energies: e_kin (gas and point masses), e_int (sum m u), e_pot (the point masses' mutual
   energy from REBOUND, plus every stage's energy: self-gravity, gas <-> point-mass
   coupling), e_tot = e_kin + e_pot + e_int, and the injected-energy ledger e_fb_cum (so
-  e_tot - e_fb_cum is what a run conserves);
-* momentum px, py, pz and the z angular momentum lz of gas and point masses;
+  e_tot - e_fb_cum is what a run conserves), and the sink's ledgers e_acc_cum, m_acc_cum,
+  n_acc (the energy, mass and number of swallowed particles: e_tot + e_acc_cum - e_fb_cum is
+  conserved with a sink, hybrid.bh.sink);
+* momentum px, py, pz and the z angular momentum lz of gas, point masses and the BH's spin
+  (bh_sx, bh_sy, bh_sz: the angular momentum the sink took in about the BH);
 * the BH's mass and track (bh_x, bh_y, bh_z) and, with gas, the remnant: sep_core (BH to
   the point-mass core, or to the remnant's densest gas particle, hybrid.analysis.bound.
   remnant_centre) and the bound-mass split m_bound_bh, m_bound_star, m_unbound (Kremer et
@@ -32,9 +35,13 @@ def diagnostics_row(run, points=None, stages=(), coupling=None, split=None) -> d
     at the gas marks the remnant's centre); ``split``: the Bridge's SplitState (n_fast)."""
     gas = run.gas
     row = {c: 0.0 for c in COLUMNS}
-    row.update(t=run.t, dt=run.dt, n_sub=run.n_sub, steps=run.steps, e_fb_cum=run.e_fb_cum)
+    row.update(t=run.t, dt=run.dt, n_sub=run.n_sub, steps=run.steps, e_fb_cum=run.e_fb_cum,
+               e_acc_cum=run.e_acc_cum, m_acc_cum=run.m_acc_cum, n_acc=run.n_acc,
+               bh_sx=run.bh_spin_x, bh_sy=run.bh_spin_y, bh_sz=run.bh_spin_z)
     p = np.zeros(3)
-    lz = 0.0
+    # the BH's spin (the orbital angular momentum of the gas it swallowed, hybrid.bh.sink)
+    # belongs to the balance: lz of gas and point masses alone drops at each swallow
+    lz = run.bh_spin_z
     e_kin = e_pot = 0.0
     if points is not None:
         m, x, v = points.masses(), points.positions(), points.velocities()

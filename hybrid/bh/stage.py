@@ -63,8 +63,11 @@ class AccretionFeedback(Stage):
     level = "slow"
     TIMESTEP_DOC = "feedback heating C u / du_fb"
 
-    def __init__(self, scene, units, model, kid: int):
+    def __init__(self, scene, units, model, kid: int, sink=None):
         acc = scene.accretion
+        # accretion.rate = "sink": the sink stage (hybrid.bh.sink) whose swallowed mass per
+        # step is the rate (it acts before the closing forces, so its mdot is this step's)
+        self.sink = sink if acc.rate == "sink" else None
         self.p = acc
         self.model = model
         self.name = f"bh.accretion.{model.NAME}"
@@ -89,7 +92,9 @@ class AccretionFeedback(Stage):
                 "T": f"the gas within R_fb = {p.r_fb:g} Rsun, per unit mass",
                 "K": f"the BH's {self.settings.k_neighbours} nearest neighbours, by "
                      "W(d, h_BH)"}[self.model.NAME]
-        return (f"Bondi-Hoyle accretion (alpha = {p.alpha_bondi:g}) capped at "
+        rate = (f"Bondi-Hoyle accretion (alpha = {p.alpha_bondi:g})" if self.sink is None
+                else "the sink's swallowed mass per step")
+        return (f"{rate} capped at "
                 f"{p.alpha_edd:g} x Eddington (eps_r = {p.eps_r:g}); feedback eps_f = "
                 f"{p.eps_f:g} shared among {what}")
 
@@ -111,7 +116,8 @@ class AccretionFeedback(Stage):
                                        gas.cs, v_bh, self.kid, p.sound_speed)
         self.mdot_bondi = bondi_hoyle_rate(m_bh, g, p.alpha_bondi)
         self.mdot_edd = eddington_rate(m_bh, p.alpha_edd, p.eps_r, self.units)
-        self.mdot_bh = min(self.mdot_bondi, self.mdot_edd)
+        inflow = self.mdot_bondi if self.sink is None else self.sink.mdot
+        self.mdot_bh = min(inflow, self.mdot_edd)
         self.edot_fb = feedback_luminosity(self.mdot_bh, p.eps_r, p.eps_f, self.units)
         self.n_fb = self.model.weights(d2, gas.h, gas.mass, self.settings, self.kid, w)
         previous = self.deposited

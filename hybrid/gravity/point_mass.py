@@ -37,7 +37,7 @@ import numpy as np
 from hybrid.kernels import force_factor, potential_factor
 from hybrid.parallel import POINT_MASS_CHUNK, add_item_sums
 
-__all__ = ["point_mass_forces", "point_mass_timestep", "point_mass_timesteps",
+__all__ = ["point_mass_forces", "pair_factors", "point_mass_timestep", "point_mass_timesteps",
            "starsmasher_timesteps"]
 
 
@@ -51,7 +51,7 @@ def _separation(pos, i, pm_pos, k):
 
 
 @nb.njit(cache=True, inline="always")
-def _factors(r, eps, h_i, average, kid):
+def pair_factors(r, eps, h_i, average, kid):
     """(F, P) of one gas particle - point mass pair: the point mass's own softening eps,
     or with ``average`` the mean of eps's and the gas particle's h_i's (StarSmasher's
     cpu_grav.f: every pair averages both softenings; eps = 0 counts as Newtonian)."""
@@ -85,7 +85,7 @@ def _forces(pos, mass, h, average, pm_pos, pm_mass, pm_soft, kid, acc, pot, part
             phi = 0.0
             for k in range(npm):
                 dx, dy, dz, r = _separation(pos, i, pm_pos, k)
-                f, p = _factors(r, pm_soft[k], h[i], average, kid)
+                f, p = pair_factors(r, pm_soft[k], h[i], average, kid)
                 ax -= pm_mass[k] * f * dx
                 ay -= pm_mass[k] * f * dy
                 az -= pm_mass[k] * f * dz

@@ -19,7 +19,8 @@ COLUMNS = ("t", "dt", "steps", "e_kin", "e_pot", "e_int", "e_tot", "e_fb_cum",
            "px", "py", "pz", "lz", "mdot_bondi", "mdot_edd", "mdot_bh", "edot_fb",
            "edot_fb_deposited", "n_fb", "rho_bh", "cs2_bh", "vrel2_bh", "bh_mass", "sep_core",
            "m_bound_bh", "m_bound_star", "m_unbound",
-           "bh_x", "bh_y", "bh_z", "rem_x", "rem_y", "rem_z", "n_sub", "n_fast")
+           "bh_x", "bh_y", "bh_z", "rem_x", "rem_y", "rem_z", "n_sub", "n_fast",
+           "e_acc_cum", "m_acc_cum", "n_acc", "bh_sx", "bh_sy", "bh_sz")
 
 
 class DiagnosticsWriter:

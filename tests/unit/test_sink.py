@@ -1,0 +1,195 @@
+"""The BH as a sink (hybrid.bh.sink): Bate, Bonnell & Price 1995's checks as Phantom applies
+them, the conservation of mass, momentum and angular momentum (gas + point masses + spin)
+through a swallow, the energy ledger e_acc_cum, and a coupled run where gas falls in."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import hybrid
+from hybrid.bh.sink import Sink, select_accreted
+from hybrid.gravity.direct import direct_gravity
+from hybrid.gravity.point_mass import point_mass_forces
+from hybrid.kernels import KERNEL_IDS
+from hybrid.nbody import PointMasses
+from hybrid.scene import AccretionParams, BHParams, SceneError, SPHParams
+from hybrid.sph.density import compute_density
+from hybrid.sph.hydro import Hydro
+from hybrid.state import GasState, RunState
+from hybrid.units import get_units
+
+SCENES = Path(__file__).resolve().parents[2] / "data" / "scenes"
+KID = KERNEL_IDS["cubic_spline"]
+N_NGB = 58
+
+
+def _energy(gas, points, average, self_gravity=True, kid=KID):
+    """Every energy of the state, evaluated independently of the sink: gas kinetic and
+    internal, the direct-sum self-gravity, the coupling (hybrid.gravity.point_mass) and
+    REBOUND's point-mass energy."""
+    e = gas.kinetic_energy() + gas.internal_energy() + points.energy()
+    if self_gravity and gas.n:
+        _, pot = direct_gravity(gas.pos, gas.mass, gas.h, kid)
+        e += 0.5 * float(np.sum(gas.mass * pot))
+    acc = np.zeros((gas.n, 3))
+    _, _, e_c = point_mass_forces(gas.pos, gas.mass, points.positions(), points.masses(),
+                                  points.softenings, kid, acc,
+                                  h=gas.h if average else None)
+    return e + e_c
+
+
+def _momenta(gas, points, run):
+    m, x, v = points.masses(), points.positions(), points.velocities()
+    p = (gas.mass[:, None] * gas.vel).sum(0) + (m[:, None] * v).sum(0)
+    spin = np.array([run.bh_spin_x, run.bh_spin_y, run.bh_spin_z])
+    l_vec = (gas.mass[:, None] * np.cross(gas.pos, gas.vel)).sum(0) \
+        + (m[:, None] * np.cross(x, v)).sum(0) + spin
+    return gas.mass.sum() + m.sum(), p, l_vec
+
+
+def _falling_cloud(rng, n=400):
+    """Gas around a 15 Msun BH at the origin (some inside r_acc = 0.5) and a 2 Msun core
+    at (3, 1, 0), with velocities from bound to unbound; h from the density (N_ngb 58)."""
+    pos = rng.normal(0.0, 0.8, (n, 3))
+    vel = rng.normal(0.0, 2.0, (n, 3))
+    mass = rng.uniform(1e-4, 1e-3, n)
+    h = np.full(n, 0.3)
+    compute_density(pos, mass, h, kid=KID, n_ngb=N_NGB, tol=1e-12)
+    gas = GasState(pos=pos, vel=vel, mass=mass, u=rng.uniform(0.1, 1.0, n), h=h)
+    points = PointMasses([15.0, 2.0], [[0.01, -0.02, 0.0], [3.0, 1.0, 0.0]],
+                         [[0.1, 0.2, -0.1], [-0.5, 1.0, 0.2]], ["bh", "core"], [0.1, 0.3])
+    return gas, points
+
+
+@pytest.mark.parametrize("average", [False, True])
+def test_swallow_conserves_mass_momentum_angular_momentum_and_books_the_energy(average):
+    """Through a swallow of many particles at once: total mass, momentum and angular
+    momentum (gas + point masses + the BH's spin) kept to 1e-12 of their scales, and
+    e_acc_cum = E_before - E_after (E from an independent evaluation, with the h of a full
+    density solve before and after) to 1e-10 of |E|: without the neighbours' softening
+    jump the ledger is off by 2e-6 of |E| here."""
+    rng = np.random.default_rng(7)
+    gas, points = _falling_cloud(rng)
+    hydro = Hydro(SPHParams(kernel="cubic_spline", n_neighbours=N_NGB), None, get_units())
+    sink = Sink(AccretionParams(sink=True, r_acc=0.5), BHParams(softening=0.1), hydro,
+                self_gravity=True, average=average)
+    run = RunState(gas=gas)
+    m0, p0, l0 = _momenta(gas, points, run)
+    e0 = _energy(gas, points, average)
+    gone = sink.accrete(gas, points, run, dt=0.01)
+    assert gone.size >= 5
+    gas.reorder(np.setdiff1d(np.arange(gas.n), gone))
+    m1, p1, l1 = _momenta(gas, points, run)
+    p_scale = float(np.sum(gas.mass * np.linalg.norm(gas.vel, axis=1))) + 15.0 * 0.25
+    assert abs(m1 - m0) <= 1e-12 * m0
+    assert np.max(np.abs(p1 - p0)) <= 1e-12 * p_scale
+    assert np.max(np.abs(l1 - l0)) <= 1e-12 * (p_scale * 3.0)
+    assert np.linalg.norm([run.bh_spin_x, run.bh_spin_y, run.bh_spin_z]) > 1e-6
+    compute_density(gas.pos, gas.mass, gas.h, kid=KID, n_ngb=N_NGB, tol=1e-12)
+    e1 = _energy(gas, points, average)
+    assert run.e_acc_cum == pytest.approx(e0 - e1, abs=1e-10 * abs(e0))
+    assert run.m_acc_cum == pytest.approx(points.masses()[0] - 15.0, rel=1e-12)
+    assert run.n_acc == gone.size
+    assert sink.mdot == pytest.approx(run.m_acc_cum / 0.01, rel=1e-12)
+
+
+def test_checks_of_bate_bonnell_and_price():
+    """Inside f_acc r_acc: always; inside r_acc: only bound, with j^2 < G M r_acc, and more
+    bound to the BH than to the other point mass; outside r_acc: never."""
+    m = np.array([10.0, 10.0])
+    x = np.array([[0.0, 0.0, 0.0], [1.2, 0.0, 0.0]])
+    v = np.zeros((2, 3))
+    r_acc, f_acc = 1.0, 0.5
+    pos = np.array([
+        [0.3, 0.0, 0.0],      # inner, and unbound: taken (unchecked)
+        [0.0, 0.9, 0.0],      # bound, j small: taken
+        [0.0, -0.9, 0.0],     # unbound (v > escape): never
+        [0.0, 0.0, 0.8],      # bound but j^2 > G M r_acc: not taken
+        [0.7, 0.0, 0.0],      # bound to the BH, but more bound to the core at 0.5: not
+        [1.05, 0.0, 0.0],     # beyond r_acc: never
+    ])
+    vel = np.array([
+        [0.0, 20.0, 0.0],
+        [0.1, 0.0, 0.0],
+        [6.0, 0.0, 0.0],      # escape speed sqrt(2 G M / r) = 4.71
+        [4.0, 0.0, 0.0],      # e = 8 - 12.5 < 0, but j^2 = 10.24 > G M r_acc = 10
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0],
+    ])
+    d2 = (pos ** 2).sum(axis=1)
+    got = select_accreted(pos, vel, d2, 0, m, x, v, r_acc, f_acc)
+    assert got.tolist() == [0, 1]
+    # the fast particle is taken nowhere inside r_acc but the inner zone
+    for r in (0.55, 0.7, 0.95):
+        p1 = np.array([[0.0, r, 0.0]])
+        v1 = np.array([[0.0, 1.01 * np.sqrt(2 * 10.0 / r), 0.0]])
+        assert select_accreted(p1, v1, (p1 ** 2).sum(1), 0, m[:1], x[:1], v[:1], r_acc,
+                               f_acc).size == 0
+
+
+def test_scene_keys_of_the_sink():
+    base = ["star.n_particles=300"]
+    s = hybrid.Scene.from_toml(SCENES / "thesis.toml", base + ["accretion.sink=true"])
+    assert s.accretion.accretion_radius(s.bh) == pytest.approx(2 * s.bh.softening)
+    assert "bh.sink" in hybrid.pipeline.build_stages(s).names()
+    assert "bh.sink" not in hybrid.pipeline.build_stages(
+        hybrid.Scene.from_toml(SCENES / "thesis.toml", base)).names()
+    with pytest.raises(SceneError, match="accretion.rate"):
+        hybrid.Scene.from_toml(SCENES / "thesis.toml", base + ["accretion.rate=sink"])
+    with pytest.raises(SceneError, match="accretion.r_acc"):
+        hybrid.Scene.from_toml(SCENES / "thesis.toml",
+                               base + ["accretion.sink=true", "bh.softening=0"])
+
+
+def test_gas_falls_onto_the_sink(tmp_path):
+    """A small unrelaxed star plunges to periastron 0.3 past a BH with r_acc = 0.3: mass (gas + BH) kept to round-off, momentum to
+    round-off, the BH grows by what the gas lost, the snapshots hold fewer particles, and
+    e_tot + e_acc_cum varies by 2.5x its measured 1.7e-3 of e_acc_cum at most while e_tot
+    alone moves by 90% of |E| (2026-12-17: the scheme's error, 4.7e-4 at half the Courant
+    factor, second order; without the neighbours' softening jump in the ledger it was 1.1e-2
+    at either step)."""
+    from hybrid.io.snapshot import read_snapshot
+
+    sets = ["star.n_particles=300", "star.relax=false", "orbit.periastron=0.3",
+            "orbit.separation=5.0", "run.t_end=1.5", "output.diagnostics_dt=0.05",
+            "output.snapshot_dt=0.75", "accretion.sink=true", "accretion.r_acc=0.3"]
+    scene = hybrid.Scene.from_toml(SCENES / "thesis.toml", sets)
+    sim = hybrid.Simulation(scene, tmp_path / "run").run()
+    d = sim.diagnostics
+    n_acc = int(d["n_acc"][-1])
+    assert n_acc > 30 and sim.gas.n == 300 - n_acc
+    m_tot = sim.gas.mass.sum() + d["bh_mass"][-1]
+    assert m_tot == pytest.approx(8.0 + 15.0, rel=1e-14)
+    assert d["bh_mass"][-1] - 15.0 == pytest.approx(d["m_acc_cum"][-1], rel=1e-12)
+    p_scale = 15.0 * np.hypot(d["bh_x"][1] - d["bh_x"][0], d["bh_y"][1] - d["bh_y"][0]) \
+        / (d["t"][1] - d["t"][0])
+    assert np.max(np.abs(np.c_[d["px"], d["py"], d["pz"]])) < 1e-12 * p_scale
+    e = d["e_tot"] + d["e_acc_cum"]
+    assert abs(d["e_acc_cum"][-1]) > 0.5 * abs(e[0])
+    assert np.ptp(e) < 2.5 * 1.7e-3 * abs(d["e_acc_cum"][-1])
+    snaps = sorted((tmp_path / "run" / "snapshots").glob("snap_*.h5"))
+    assert read_snapshot(snaps[-1])["gas"]["Masses"].shape[0] == sim.gas.n
+
+
+def test_sink_rate_powers_the_feedback():
+    """accretion.rate = "sink": Mdot_BH = min(swallowed mass per step, alpha_E Mdot_Edd),
+    whatever the Bondi-Hoyle rate at the BH; "bondi" ignores the sink."""
+    rng = np.random.default_rng(3)
+    gas, _ = _falling_cloud(rng, n=200)
+    gas.rho[:], gas.pressure[:], gas.cs[:] = 1.0, 0.1, 0.4
+    points = PointMasses([15.0], [[0.0, 0.0, 0.0]], [[0.0, 0.0, 0.0]], ["bh"], [0.1])
+    for rate, mdot_sink, expect in (("sink", 1e-14, "sink"), ("sink", 1.0, "edd"),
+                                    ("bondi", 1e-14, "bondi")):
+        scene = hybrid.Scene.from_toml(SCENES / "thesis.toml", [
+            "accretion.model=T", "accretion.sink=true", f"accretion.rate={rate}",
+            "sph.kernel=cubic_spline"])
+        st = hybrid.pipeline.build_stages(scene)
+        st.sink.mdot = mdot_sink
+        gas.du[:] = 0.0
+        st.accretion.compute(gas, points)
+        fb = st.accretion
+        assert fb.mdot_bondi > fb.mdot_edd > 1e-14
+        want = {"sink": mdot_sink, "edd": fb.mdot_edd, "bondi": fb.mdot_edd}[expect]
+        assert fb.mdot_bh == pytest.approx(want, rel=1e-15)
