@@ -154,6 +154,10 @@ class SPHParams:
                        unit="Rsun")
     hceiling: float = _p(math.inf, "largest smoothing length (thesis eq. 3.1, a + c)",
                          lo=0.0, lo_open=True, unit="Rsun")
+    h_law: str = _p("neighbours", "how h follows rho: neighbours (n_neighbours inside 2h, "
+                    "clamped to [hfloor, hceiling]) or limited (StarSmasher's limited h, "
+                    "thesis eq. 3.1: h = hfloor + 1/(1/(hceiling - hfloor) + b_i rho^(1/3)), "
+                    "b_i from m_i and n_neighbours)", choices=("neighbours", "limited"))
     courant: float = _p(0.3, "safety factor of all timestep criteria", lo=0.0, lo_open=True,
                         hi=1.0)
     av_alpha: float = _p(1.0, "artificial viscosity alpha", lo=0.0)

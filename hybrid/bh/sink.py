@@ -223,7 +223,7 @@ class Sink(Stage):
         # Newton to 1e-10 h (the passes' 1e-6 leaves ~1e-9 of |E| in the ledger with the
         # averaged coupling, where 15 Msun sit in each energy's dependence on h)
         kw = dict(kid=self.kid, n_ngb=p.n_neighbours, hfloor=p.hfloor, hceiling=p.hceiling,
-                  box=hy.box, tol=1e-10)
+                  law=p.h_law, box=hy.box, tol=1e-10)
         h_with = gas.h.copy()
         compute_density(gas.pos, gas.mass, h_with, active=near, **kw)
         pos, mass = gas.pos[keep], gas.mass[keep]

@@ -7,9 +7,23 @@ bisection safeguard per particle. The grad-h factor (Springel & Hernquist 2002 e
 
     Omega_i = 1 + h_i / (3 rho_i) sum_j m_j dW(r_ij, h_i)/dh
 
-enters the momentum and energy equations. "Limited h" (thesis sec. 3.2, eq. 3.1 behaviour):
-h is clamped to [hfloor, hceiling], so h -> hfloor as rho -> infinity and h -> hceiling as
-rho -> 0; a clamped h does not follow rho, so Omega_i = 1 there.
+enters the momentum and energy equations. Two laws for h (sph.h_law):
+
+* ``"neighbours"`` (default): the law above, h clamped to [hfloor, hceiling]; a clamped h
+  does not follow rho, so Omega_i = 1 there.
+* ``"limited"``: StarSmasher's limited h, thesis eq. 3.1 (Seitanakis 2019 sec. 3.1;
+  advance.f90's bonetfuncd, its "sph.passivelyAdvected" a, b, d),
+
+      h_i = d + 1 / (1/a + b_i rho_i^(1/3)),   d = hfloor, a = hceiling - hfloor,
+
+  smooth between h -> hfloor as rho -> infinity and h -> hceiling as rho -> 0. StarSmasher
+  fixes b_i = (1/(h_i - d) - 1/a) / rho_i^(1/3) when it first gives particle i the h of
+  nnopt neighbours (initialize_parent.f), h_i = d + 1/(1/h_n + 1/a): that is b_i = 1 / (h_n
+  rho^(1/3)) = (32 pi / (3 N_ngb m_i))^(1/3), a constant of the particle's mass and the
+  neighbour number alone, so it is computed here, not carried. Equivalently
+  rho_law(h) = m_i c (1/(h - d) - 1/a)^3 with c = 3 N_ngb / (32 pi) (the neighbour law is
+  d = 0, a = infinity), and dh/drho = -(1/3) b_i rho^(-2/3) (h - d)^2 in Omega_i and zeta_i
+  (advance.f90: f(i) = 1/Omega_i, zeta(i)).
 """
 from __future__ import annotations
 
@@ -23,7 +37,10 @@ from hybrid.tree.kdtree import build_tree
 from hybrid.tree.neighbours import (CHUNK_LEAVES, gather, leaf_nodes, periodic_delta,
                                     point_node_dist2)
 
-__all__ = ["compute_density", "h_from_density", "point_mass_zeta"]
+__all__ = ["compute_density", "h_from_density", "point_mass_zeta", "h_log_slope", "H_LAWS"]
+
+#: sph.h_law: the neighbour law clamped to [hfloor, hceiling], or thesis eq. 3.1
+H_LAWS = ("neighbours", "limited")
 
 # Newton stops when its step is below _TOL h (h then meets rho h^3 = const to ~_TOL; the
 # sums are those at the returned h). 1e-6 (Phantom uses 1e-4) saves the confirming
@@ -41,14 +58,43 @@ _MARGIN = 1.05
 
 
 @nb.njit(cache=True, inline="always")
-def _solve_h(h0, mi, rb, mb, m, c, hmax, kid, tol):
-    """Newton-Raphson for rho(h) = m_i c / h^3 with a bisection bracket.
+def _law(h, mi, c, limited, d, inv_a):
+    """(rho_law(h), d rho_law / dh) of the h-rho law (module docstring)."""
+    if not limited:
+        r = mi * c / (h * h * h)
+        return r, -3.0 * r / h
+    x = h - d
+    g = 1.0 / x - inv_a
+    r = mi * c * g * g * g
+    return r, -3.0 * mi * c * g * g / (x * x)
+
+
+@nb.njit(cache=True, inline="always")
+def _slope(h, rho, mi, c, limited, d):
+    """s = -(rho / h) dh/drho of the law at (h, rho): 1/3 for the neighbour law,
+    (1/3) b rho^(1/3) (h - d)^2 / h with b = (m c)^(-1/3) for eq. 3.1."""
+    if not limited:
+        return 1.0 / 3.0
+    x = h - d
+    return (rho / (mi * c)) ** (1.0 / 3.0) * x * x / (3.0 * h)
+
+
+@nb.njit(cache=True, inline="always")
+def _solve_h(h0, mi, rb, mb, m, c, hmax, kid, tol, limited, d, inv_a):
+    """Newton-Raphson for rho(h) = rho_law(h) (m_i c / h^3, or eq. 3.1 with ``limited``,
+    h in (d, d + a)) with a bisection bracket.
 
     Returns (h, converged, rho, drho/dh); rho and drho/dh are the sums at the returned h when
     Newton converged (the last step was below tolerance, so h is the point they were summed
     at), and -1 after a bisection exit (the caller then sums again)."""
-    hi = min(h0, hmax)
     lo_b, hi_b = 0.0, hmax
+    if limited:
+        lo_b = d
+        if inv_a > 0.0:
+            hi_b = min(hmax, d + 1.0 / inv_a)
+    hi = min(h0, hi_b)
+    if hi <= lo_b:
+        hi = 0.5 * (lo_b + hi_b)
     # Newton converges quadratically: after a step of s h the residual is ~ (f''/2f') s^2 h
     # ~ s^2 h (the kernels' rho(h) bends on the scale h), so a step below 0.3 sqrt(tol) h
     # lands within ~0.1 tol h of the root and is taken without summing again to confirm it
@@ -67,13 +113,13 @@ def _solve_h(h0, mi, rb, mb, m, c, hmax, kid, tol):
         inv_h3 = inv_big_h * inv_big_h * inv_big_h
         r_s = sw * inv_h3
         d_s = -(3.0 * r_s + ssdw * inv_h3) / hi
-        rho_h = mi * c / (hi * hi * hi)
+        rho_h, drho_h = _law(hi, mi, c, limited, d, inv_a)
         f = r_s - rho_h
         if f > 0.0:
             hi_b = hi
         else:
             lo_b = hi
-        df = d_s + 3.0 * rho_h / hi
+        df = d_s - drho_h
         if df > 0.0:
             step = f / df
             if abs(step) < tol * hi:
@@ -104,8 +150,8 @@ def _grow(rb, mb, jb):
 
 @nb.njit(cache=True, parallel=True)
 def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, left, right,
-                  lo, hi, box, kid, n_ngb, hfloor, hceiling, rho, omega, divv, curlv,
-                  want_zeta, zeta, tol, want_lists, rows, count):
+                  lo, hi, box, kid, n_ngb, hfloor, hceiling, limited, rho, omega, divv,
+                  curlv, want_zeta, zeta, tol, want_lists, rows, count):
     """One round over the leaves holding pending particles: solve h_i with the neighbours
     within search[i]; pending[i] stays True when the solution needs a longer reach. With
     want_lists, a particle that finishes writes its neighbours j != i with r_ij < 2 h_i (in
@@ -114,6 +160,7 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
     nl = leaves.shape[0]
     n_chunks = (nl + CHUNK_LEAVES - 1) // CHUNK_LEAVES
     c = n_ngb * 3.0 / (4.0 * math.pi * 8.0)
+    inv_a = 1.0 / (hceiling - hfloor) if limited and hceiling < np.inf else 0.0
     dummy = np.zeros(1)
     for ch in nb.prange(n_chunks):
         cand = np.empty(256, np.int64)
@@ -165,9 +212,12 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                     rb[q] = math.sqrt(rb[q])
                     mb[q] = mass[jb[q]]
                 hmax = 0.5 * search[i]
-                hs, conv, r_s, d_s = _solve_h(h[i], mass[i], rb, mb, m, c, hmax, kid, tol)
+                hs, conv, r_s, d_s = _solve_h(h[i], mass[i], rb, mb, m, c, hmax, kid, tol,
+                                              limited, hfloor, inv_a)
                 clamped = False
-                if hs < hfloor:
+                if limited:
+                    pass  # eq. 3.1 keeps h in (hfloor, hceiling) by itself
+                elif hs < hfloor:
                     hs, clamped = hfloor, True
                 elif hs > hceiling:
                     hs, clamped = hceiling, True
@@ -221,12 +271,19 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                     cy += f * (vz * dx - vx * dz)
                     cz += f * (vx * dy - vy * dx)
                 rho[i] = r_s
-                omega[i] = 1.0 if clamped else 1.0 + hs / (3.0 * r_s) * d_s
                 divv[i] = dv / r_s
-                # zeta_i = (dh/drho) sum_j m_j dphi(r_ij, h_i)/dh, dh/drho = -h / (3 rho)
-                # (0 for a clamped h, which does not follow rho)
-                if want_zeta:
-                    zeta[i] = 0.0 if clamped else -hs / (3.0 * r_s) * zs
+                # Omega_i = 1 - (dh/drho) drho/dh and zeta_i = (dh/drho) sum_j m_j
+                # dphi(r_ij, h_i)/dh, dh/drho = -h / (3 rho) (the neighbour law; 0 for a
+                # clamped h, which does not follow rho) or -s h / rho (eq. 3.1)
+                if limited:
+                    sl = _slope(hs, r_s, mass[i], c, True, hfloor) * hs / r_s
+                    omega[i] = 1.0 + sl * d_s
+                    if want_zeta:
+                        zeta[i] = -sl * zs
+                else:
+                    omega[i] = 1.0 if clamped else 1.0 + hs / (3.0 * r_s) * d_s
+                    if want_zeta:
+                        zeta[i] = 0.0 if clamped else -hs / (3.0 * r_s) * zs
                 curlv[i] = math.sqrt(cx * cx + cy * cy + cz * cz) / r_s
                 if want_lists:
                     count[i] = n_row
@@ -234,11 +291,12 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
 
 
 @nb.njit(cache=True, parallel=True)
-def _point_mass_zeta(pos, h, rho, hfloor, hceiling, pm_pos, pm_mass, kid, idx, zeta):
+def _point_mass_zeta(pos, h, rho, mass, c, hfloor, hceiling, limited, pm_pos, pm_mass, kid,
+                     idx, zeta):
     for t in nb.prange(idx.shape[0]):
         i = idx[t]
         hi = h[i]
-        if hi <= hfloor or hi >= hceiling:
+        if not limited and (hi <= hfloor or hi >= hceiling):
             continue   # a clamped h does not follow rho: no grad-h term
         zs = 0.0
         for k in range(pm_pos.shape[0]):
@@ -248,30 +306,64 @@ def _point_mass_zeta(pos, h, rho, hfloor, hceiling, pm_pos, pm_mass, kid, idx, z
             zs += pm_mass[k] * dphi_dh(math.sqrt(dx * dx + dy * dy + dz * dz), hi, kid)
         # the pair potential is 1/2 [phi(eps_k) + phi(h_i)]: the same 1/2 as a gas pair's,
         # which the force pass applies (zeta_i / (2 Omega_i))
-        zeta[i] += -hi / (3.0 * rho[i]) * zs
+        if limited:
+            zeta[i] += -_slope(hi, rho[i], mass[i], c, True, hfloor) * hi / rho[i] * zs
+        else:
+            zeta[i] += -hi / (3.0 * rho[i]) * zs
 
 
-def point_mass_zeta(pos, h, rho, hfloor, hceiling, pm_pos, pm_mass, kid, zeta, idx=None):
+def point_mass_zeta(pos, h, rho, hfloor, hceiling, pm_pos, pm_mass, kid, zeta, idx=None,
+                    law="neighbours", mass=None, n_ngb=0.0):
     """Add the point masses' grad-h term to zeta_i = (dh/drho) sum_j m_j dphi(r_ij, h_i)/dh
     (in place; ``idx``: only these particles, default all), for the gas <-> point-mass
     gravity averaged over both softenings (hybrid.gravity.point_mass, StarSmasher's form):
-    dh/drho = -h / (3 rho), and each point mass within 2 h_i counts as one more neighbour of
-    mass M_k, as StarSmasher's bonetsumwithzeta (advance.f90) sums it."""
+    dh/drho = -h / (3 rho) (eq. 3.1, ``law = "limited"`` with the particles' ``mass`` and
+    ``n_ngb``: -(1/3) b rho^(-2/3) (h - d)^2), and each point mass within 2 h_i counts as one
+    more neighbour of mass M_k, as StarSmasher's bonetsumwithzeta (advance.f90) sums it."""
     idx = (np.arange(pos.shape[0], dtype=np.int64) if idx is None
            else np.ascontiguousarray(idx, np.int64))
-    _point_mass_zeta(pos, h, rho, float(hfloor), float(hceiling),
+    limited = _is_limited(law)
+    c = n_ngb * 3.0 / (4.0 * math.pi * 8.0)
+    _point_mass_zeta(pos, h, rho, rho if mass is None else mass, c, float(hfloor),
+                     float(hceiling), limited,
                      np.ascontiguousarray(pm_pos, np.float64),
                      np.ascontiguousarray(pm_mass, np.float64), int(kid), idx, zeta)
 
-def h_from_density(mass, rho, n_ngb):
-    """h with (4/3) pi (2h)^3 rho = N_ngb m."""
-    return 0.5 * (3.0 * n_ngb * mass / (4.0 * math.pi * rho)) ** (1.0 / 3.0)
+def _is_limited(law: str) -> bool:
+    if law not in H_LAWS:
+        raise ValueError(f"h law {law!r}: must be one of {H_LAWS}")
+    return law == "limited"
+
+
+def h_from_density(mass, rho, n_ngb, hfloor=0.0, hceiling=math.inf, law="neighbours"):
+    """h of the law at density rho: (4/3) pi (2h)^3 rho = N_ngb m (clamped to [hfloor,
+    hceiling] when they are given), or eq. 3.1 with ``law = "limited"``
+    (module docstring)."""
+    h_n = 0.5 * (3.0 * n_ngb * mass / (4.0 * math.pi * rho)) ** (1.0 / 3.0)
+    if not _is_limited(law):
+        return np.clip(h_n, hfloor, hceiling) if (hfloor > 0.0 or hceiling < math.inf) \
+            else h_n
+    inv_a = 1.0 / (hceiling - hfloor) if math.isfinite(hceiling) else 0.0
+    return hfloor + 1.0 / (inv_a + 1.0 / h_n)
+
+
+def h_log_slope(h, rho, mass, n_ngb, hfloor, law):
+    """s_i = -d ln h / d ln rho of the law at each particle (arrays): 1/3 for the
+    neighbour law, (1/3) b rho^(1/3) (h - d)^2 / h for eq. 3.1 (module docstring). h
+    drifts as d ln h = s div v dt / Omega between density sums."""
+    if not _is_limited(law):
+        return 1.0 / 3.0
+    c = n_ngb * 3.0 / (4.0 * math.pi * 8.0)
+    return np.cbrt(rho / (mass * c)) * (h - hfloor) ** 2 / (3.0 * h)
 
 
 def compute_density(pos, mass, h, *, kid, n_ngb, hfloor=0.0, hceiling=math.inf, box=None,
                     tree=None, vel=None, zeta=None, max_rounds=12, active=None, out=None,
-                    tol=_TOL, lists=None):
+                    tol=_TOL, lists=None, law="neighbours"):
     """Update h in place and return (rho, omega, divv, curlv, tree).
+
+    ``law``: "neighbours" (N_ngb within 2h, clamped to [hfloor, hceiling]) or "limited"
+    (thesis eq. 3.1 between hfloor and hceiling; module docstring).
 
     pos (N, 3); mass, h (N,); vel (N, 3) or None (then div v = curl v = 0); zeta (N,) or
     None: when given, filled with the softening grad-h terms of self-gravity. The first round
@@ -289,6 +381,7 @@ def compute_density(pos, mass, h, *, kid, n_ngb, hfloor=0.0, hceiling=math.inf, 
     (hybrid.sph.forces.hydro_forces); count[i] > K means row i was too short (the entries
     past K are missing). Only for a pass over all particles (not with ``active``).
     """
+    limited = _is_limited(law)
     box = np.zeros(3) if box is None else np.asarray(box, np.float64)
     tree = build_tree(pos) if tree is None else tree
     vel = np.zeros_like(pos) if vel is None else vel
@@ -309,7 +402,8 @@ def compute_density(pos, mass, h, *, kid, n_ngb, hfloor=0.0, hceiling=math.inf, 
     for _ in range(max_rounds):
         _density_pass(pos, vel, mass, h, search, pending, leaves, tree.perm, tree.start,
                       tree.end, tree.left, tree.right, tree.lo, tree.hi, box, kid,
-                      float(n_ngb), float(hfloor), float(h_cap), rho, omega, divv, curlv,
+                      float(n_ngb), float(hfloor), float(h_cap), limited, rho, omega, divv,
+                      curlv,
                       zeta is not None, zeta if zeta is not None else rho, float(tol),
                       lists is not None, rows, count)
         if not pending.any():

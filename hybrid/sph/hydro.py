@@ -14,7 +14,7 @@ import numpy as np
 
 from hybrid.kernels import KERNEL_IDS
 from hybrid.scene import EOSParams, SPHParams
-from hybrid.sph.density import compute_density, point_mass_zeta
+from hybrid.sph.density import compute_density, h_log_slope, point_mass_zeta
 from hybrid.sph.eos import ideal_eos, ideal_radiation_eos
 from hybrid.sph.forces import (VISCOSITY_IDS, hydro_forces, hydro_subset_forces,
                                list_work_arrays)
@@ -103,7 +103,10 @@ class Hydro(Stage):
 
     def describe(self) -> str:
         p, eos = self.p, self.eos
-        return (f"h-rho summation with {p.n_neighbours} neighbours, grad-h; EOS {eos.kind}; "
+        law = (f"h-rho summation with {p.n_neighbours} neighbours" if p.h_law == "neighbours"
+               else f"limited h (thesis eq. 3.1: {p.n_neighbours} neighbours between hfloor "
+                    f"{p.hfloor:g} and hceiling {p.hceiling:g} Rsun)")
+        return (f"{law}, grad-h; EOS {eos.kind}; "
                 f"{p.kernel} kernel, viscosity {p.viscosity} alpha={p.av_alpha:g} "
                 f"beta={p.av_beta:g}" + (" with the Balsara switch" if p.balsara else ""))
 
@@ -151,7 +154,7 @@ class Hydro(Stage):
         lists = self.list_arrays(gas.n)
         rho, omega, divv, curlv, tree = compute_density(
             gas.pos, gas.mass, gas.h, kid=self.kid, n_ngb=p.n_neighbours, hfloor=p.hfloor,
-            hceiling=p.hceiling, box=self.box, vel=gas.vel,
+            hceiling=p.hceiling, law=p.h_law, box=self.box, vel=gas.vel,
             zeta=gas.zeta if self.self_gravity else None, lists=lists)
         if lists is not None and gas.n:
             longest = int(lists[1].max())
@@ -203,7 +206,7 @@ class Hydro(Stage):
             active = np.zeros(gas.n, np.bool_)
             active[members] = True
             compute_density(gas.pos, gas.mass, gas.h, kid=self.kid, n_ngb=p.n_neighbours,
-                            hfloor=p.hfloor, hceiling=p.hceiling, box=self.box, vel=gas.vel,
+                            hfloor=p.hfloor, hceiling=p.hceiling, law=p.h_law, box=self.box, vel=gas.vel,
                             zeta=gas.zeta if self.self_gravity else None, tree=self.tree,
                             active=active, out=(gas.rho, gas.omega, gas.divv, gas.curlv))
             self._add_point_mass_zeta(gas, points, members)
@@ -232,8 +235,17 @@ class Hydro(Stage):
         dt, measured 2026-12-17). Without it h is not read between density passes."""
         if self.point_mass_zeta:
             self._lists_valid = False
-            gas.h *= np.exp(gas.divv * (dt / 3.0) / gas.omega)
-            np.clip(gas.h, self.p.hfloor, self.p.hceiling, out=gas.h)
+            if self.p.h_law == "limited":
+                gas.h *= np.exp(self._h_slope(gas) * gas.divv * dt / gas.omega)
+            else:
+                gas.h *= np.exp(gas.divv * (dt / 3.0) / gas.omega)
+                np.clip(gas.h, self.p.hfloor, self.p.hceiling, out=gas.h)
+
+    def _h_slope(self, gas, idx=slice(None)):
+        """-d ln h / d ln rho of sph.h_law at the particles idx (hybrid.sph.density)."""
+        p = self.p
+        return h_log_slope(gas.h[idx], gas.rho[idx], gas.mass[idx], p.n_neighbours, p.hfloor,
+                           p.h_law)
 
     def _add_point_mass_zeta(self, gas, points, idx=None) -> None:
         """With the averaged point-mass softening, the point masses' grad-h term in zeta
@@ -247,7 +259,8 @@ class Hydro(Stage):
             else:
                 gas.zeta[idx] = 0.0
         point_mass_zeta(gas.pos, gas.h, gas.rho, self.p.hfloor, self.p.hceiling,
-                        points.positions(), points.masses(), self.kid, gas.zeta, idx)
+                        points.positions(), points.masses(), self.kid, gas.zeta, idx,
+                        law=self.p.h_law, mass=gas.mass, n_ngb=self.p.n_neighbours)
 
     def predict_density(self, gas, idx: np.ndarray, rho0: np.ndarray, h0: np.ndarray,
                         tau: float) -> None:
@@ -264,7 +277,12 @@ class Hydro(Stage):
         self._lists_valid = False
         dv = gas.divv[idx] * tau / gas.omega[idx]
         gas.rho[idx] = rho0 * np.exp(-dv)
-        gas.h[idx] = np.clip(h0 * np.exp(dv / 3.0), self.p.hfloor, self.p.hceiling)
+        if self.p.h_law == "limited":
+            slope = h_log_slope(h0, rho0, gas.mass[idx], self.p.n_neighbours, self.p.hfloor,
+                                "limited")
+            gas.h[idx] = h0 * np.exp(slope * dv)
+        else:
+            gas.h[idx] = np.clip(h0 * np.exp(dv / 3.0), self.p.hfloor, self.p.hceiling)
         self.equation_of_state(gas, idx)
 
     def equation_of_state(self, gas, members: np.ndarray | None = None) -> None:

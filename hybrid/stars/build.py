@@ -127,7 +127,8 @@ def place_star(scene, units):
     eos = scene.eos or EOSParams()
     adiabat = Adiabat(eos, units, rho, p, mu)
     gas = GasState(pos=pos, vel=np.zeros_like(pos), mass=mass, u=adiabat.u0(rho, p, mu),
-                   h=h_from_density(mass, rho, sph.n_neighbours), rho=rho, mu=mu)
+                   h=h_from_density(mass, rho, sph.n_neighbours, sph.hfloor, sph.hceiling,
+                                    sph.h_law), rho=rho, mu=mu)
     return gas, profile, adiabat
 
 

@@ -135,6 +135,7 @@ def test_thesis_starsmasher_differs_from_thesis_only_in_its_documented_keys(scen
     differ = {f"{sec}.{k}" for sec in ours for k in ours[sec]
               if ours[sec][k] != theirs[sec][k]}
     assert differ == {"run.name", "sph.kernel", "sph.n_neighbours", "sph.viscosity",
+                      "sph.h_law", "sph.hfloor", "sph.hceiling",
                       "gravity.point_mass_softening", "bh.softening", "timestep.subcycle",
                       "star.profile", "star.profile_fallback", "star.placement"}
     header = (scenes_dir / "thesis_starsmasher.toml").read_text().split("[run]")[0]
