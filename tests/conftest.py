@@ -14,6 +14,16 @@ REFERENCE = Path(os.environ.get("HYBRID_REFERENCE", ROOT.parent / "shared" / "re
 TWIN_PROFILE = REFERENCE / "m_8_t_5.7.last1.muse_s2mm"
 
 
+# Under pytest-xdist (the README's `-n 2`) each worker process gets its share of the cores
+# for numba's threads, set before anything imports numba: two workers with two threads
+# each on two cores would take turns at every parallel launch (a launch took ~8 ms instead
+# of ~10 us with another job holding the cores, measured 2026-12-17). Results do not depend
+# on the thread count (tests/unit/test_threads.py).
+if "PYTEST_XDIST_WORKER" in os.environ and "NUMBA_NUM_THREADS" not in os.environ:
+    _workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    os.environ["NUMBA_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // _workers))
+
+
 def _under_ci() -> bool:
     return os.environ.get("CI", "").lower() in ("1", "true", "yes")
 
@@ -21,10 +31,17 @@ def _under_ci() -> bool:
 @pytest.fixture(scope="session", autouse=True)
 def session_star_cache(tmp_path_factory):
     """Relaxed stars of this pytest run only: each distinct star is relaxed once per run of
-    the suite, so a change to the relaxation or the hydro is tested on stars it made, never
+    the suite (at most once per worker under xdist), so a change to the relaxation or the hydro is tested on stars it made, never
     answered from a warm ~/.cache/hybrid. Subprocesses of the tests inherit it."""
     old = os.environ.get("HYBRID_CACHE")
-    path = tmp_path_factory.mktemp("hybrid-cache")
+    if "PYTEST_XDIST_WORKER" in os.environ:
+        # one cache for the run's workers (each worker's base is a folder of the run's):
+        # a star is written atomically under a unique temporary name, so two workers that
+        # relax the same star at once both leave a whole file
+        path = tmp_path_factory.getbasetemp().parent / "hybrid-cache"
+        path.mkdir(exist_ok=True)
+    else:
+        path = tmp_path_factory.mktemp("hybrid-cache")
     os.environ["HYBRID_CACHE"] = str(path)
     yield path
     if old is None:
