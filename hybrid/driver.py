@@ -257,6 +257,8 @@ class Simulation:
                 gone.append(idx)
         if gone:
             keep = np.setdiff1d(np.arange(self.state.gas.n), np.concatenate(gone))
+            if keep.size == 0:
+                self._crash("the sink swallowed all the gas")
             self._take(keep)
             self._fast_forces()
 

@@ -193,3 +193,15 @@ def test_sink_rate_powers_the_feedback():
         assert fb.mdot_bondi > fb.mdot_edd > 1e-14
         want = {"sink": mdot_sink, "edd": fb.mdot_edd, "bondi": fb.mdot_edd}[expect]
         assert fb.mdot_bh == pytest.approx(want, rel=1e-15)
+
+
+def test_a_sink_that_swallows_all_the_gas_stops_the_run_clearly(tmp_path):
+    """r_acc larger than the star, everything inside f_acc r_acc: the first step takes all
+    the gas, and the run stops with a clear error and a crash snapshot."""
+    scene = hybrid.Scene.from_toml(SCENES / "thesis.toml", [
+        "star.n_particles=300", "star.relax=false", "orbit.separation=5.0",
+        "accretion.sink=true", "accretion.r_acc=100", "accretion.f_acc=1.0"])
+    sim = hybrid.Simulation(scene, tmp_path / "run")
+    with pytest.raises(FloatingPointError, match="swallowed all the gas"):
+        sim.run(t_end=0.1)
+    assert (tmp_path / "run" / "snapshots" / "crash.h5").is_file()
