@@ -69,7 +69,8 @@ def test_swallow_conserves_mass_momentum_angular_momentum_and_books_the_energy(a
     momentum (gas + point masses + the BH's spin) kept to 1e-12 of their scales, and
     e_acc_cum = E_before - E_after (E from an independent evaluation, with the h of a full
     density solve before and after) to 1e-10 of |E|: without the neighbours' softening
-    jump the ledger is off by 2e-6 of |E| here."""
+    jump the ledger is off by 1.6e-6 of |E| here (1.1e-4 with the averaged coupling;
+    measured 2026-12-17)."""
     rng = np.random.default_rng(7)
     gas, points = _falling_cloud(rng)
     hydro = Hydro(SPHParams(kernel="cubic_spline", n_neighbours=N_NGB), None, get_units())
