@@ -18,7 +18,9 @@ particles and runs exactly as with one global step.
 
 Keys: the [timestep] section (hybrid.scene.TimestepParams): proximity_factor, subcycle,
 subcycle_fraction, substep_factor; they act on every point mass, the BH and a star's core
-alike.
+alike. timestep.sph and proximity = "starsmasher" (with cn1-cn7) replace the gas's own
+limits and the proximity limits by StarSmasher's (tstep.f; hybrid.sph.timestep and
+hybrid.gravity.point_mass.starsmasher_timesteps).
 """
 from __future__ import annotations
 
@@ -97,13 +99,17 @@ class Bridge:
         self._rho0 = self._h0 = None
 
     def describe(self) -> str:
-        limits = f"Courant, force and du/dt limits, C = {self.hydro.p.courant:g}"
+        p = self.p
+        if p.sph == "starsmasher":
+            limits = (f"StarSmasher's SPH limits 1/(1/dt1+1/dt2+1/dt3+1/dt4), cn1 = {p.cn1:g}, "
+                      f"cn2 = {p.cn2:g}, cn3 = {p.cn3:g}, cn4 = {p.cn4:g} (tstep.f)")
+        else:
+            limits = f"Courant, force and du/dt limits, C = {self.hydro.p.courant:g}"
         for stage in self.limiters:
             if stage.TIMESTEP_DOC:
                 limits += f"; {stage.TIMESTEP_DOC}"
         if self.coupling is None:
             return limits
-        p = self.p
         if p.proximity == "starsmasher":
             limits += (f"; StarSmasher's compact-object limit 1/(v/(cn5 r) + sqrt(a/r)/cn6), "
                        f"r^2 = d^2 + cn7 eps^2, cn5 = {p.cn5:g}, cn6 = {p.cn6:g}, "
@@ -126,21 +132,38 @@ class Bridge:
         if self.state is not None:
             n_old = self.state.fast.shape[0]
             self.state.reorder(order)
+            has_nbrs = self._nbrs is not None and self._nbrs.size
+            if not (self._members.size or has_nbrs):
+                return  # nothing to renumber (no split this step): no N-long map
             new = np.full(n_old, -1, np.int64)
             new[order] = np.arange(len(order))
             if self._members.size:
                 m = new[self._members]
                 self._members = m[m >= 0]
-            if self._nbrs is not None and self._nbrs.size:
+            if has_nbrs:
                 nb = new[self._nbrs]
                 kept = nb >= 0
                 self._nbrs, self._rho0, self._h0 = nb[kept], self._rho0[kept], self._h0[kept]
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The split's per-particle arrays (checkpoints)."""
+        """The split's per-particle arrays."""
         if self.state is None:
             return {}
         return {k: getattr(self.state, k) for k in SplitState.ARRAYS}
+
+    def saved(self) -> dict:
+        """What a checkpoint keeps of the split: its arrays and the next step and substep
+        (the rest, the step's members and their neighbours, follows from them at the
+        step's start)."""
+        sp = self.state
+        return dict(self.arrays(), dt_next=np.float64(sp.dt_next),
+                    dt_sub_next=np.float64(sp.dt_sub_next))
+
+    def restore(self, saved: dict) -> None:
+        """The split of ``saved`` (read from a checkpoint)."""
+        self.state = SplitState(**{k: np.array(saved[k]) for k in SplitState.ARRAYS},
+                                dt_next=float(saved["dt_next"]),
+                                dt_sub_next=float(saved["dt_sub_next"]))
 
     # -- the split --------------------------------------------------------------------------
     def split(self, gas, points) -> None:
@@ -148,7 +171,8 @@ class Bridge:
 
         Called right after a full force evaluation (gas.acc, gas.du hold all the hydro and
         self-gravity). Each particle's limit d_i is the smallest of its SPH limits (Courant,
-        force with the point masses' pull included, du/dt; Hydro.particle_timesteps) and,
+        force with the point masses' pull included, du/dt; Hydro.particle_timesteps, or
+        StarSmasher's harmonic sum with timestep.sph = "starsmasher") and,
         with point masses, its proximity limits (r / v, sqrt(r / a) to each; StarSmasher's
         dt5, dt6) x sph.courant x timestep.proximity_factor. With timestep.subcycle the
         particles with the k shortest limits are fast: the step is the (k+1)-th shortest
@@ -167,16 +191,18 @@ class Bridge:
             self.state = SplitState.empty(n)
         sp = self.state
         coupling = self.coupling
-        d = (self.hydro.particle_timesteps(gas) if coupling is None else
-             self.hydro.particle_timesteps(gas, gas.acc + coupling.acc))
+        acc = gas.acc if coupling is None else gas.acc + coupling.acc
+        if p.sph == "starsmasher":
+            d = self.hydro.starsmasher_timesteps(gas, acc, p.cn1, p.cn2, p.cn3, p.cn4)
+        else:
+            d = self.hydro.particle_timesteps(gas, acc)
         for stage in self.limiters:
             limit = stage.timesteps(gas, points)
             if limit is not None:
                 np.minimum(d, limit, out=d)
         d_sub = float(d.min())
         if coupling is not None and p.proximity == "starsmasher":
-            prox = coupling.starsmasher_timesteps(gas, points, gas.acc + coupling.acc, p.cn5,
-                                                  p.cn6, p.cn7)
+            prox = coupling.starsmasher_timesteps(gas, points, acc, p.cn5, p.cn6, p.cn7)
             d_sub = min(d_sub, p.substep_factor * float(prox.min()))
             np.minimum(d, prox, out=d)
         elif coupling is not None:

@@ -35,11 +35,12 @@ class SceneError(ValueError):
 
 
 def _p(default, doc: str, *, lo=None, lo_open=False, hi=None, hi_open=False, choices=None,
-       unit: str = "", optional: bool = False):
-    """A scene parameter: default, one-line doc, allowed range or choices, unit."""
+       unit: str = "", optional: bool = False, inf_ok: bool = False):
+    """A scene parameter: default, one-line doc, allowed range or choices, unit; a float
+    may be infinite only with inf_ok (a limit that is off)."""
     return field(default=default, metadata=dict(doc=doc, lo=lo, lo_open=lo_open, hi=hi,
                                                  hi_open=hi_open, choices=choices, unit=unit,
-                                                 optional=optional))
+                                                 optional=optional, inf_ok=inf_ok))
 
 
 # --------------------------------------------------------------------------------------------
@@ -49,7 +50,9 @@ def _p(default, doc: str, *, lo=None, lo_open=False, hi=None, hi_open=False, cho
 class RunParams:
     t_end: float = _p(1000.0, "end time of the run", lo=0.0, lo_open=True, unit="t_unit")
     max_steps: int = _p(100_000_000, "stop after this many steps", lo=1)
-    seed: int = _p(12345, "random seed (particle placement, sweeps)", lo=0)
+    seed: int = _p(12345, "random seed of any stage that draws random numbers (none does "
+                   "today: every placement is a deterministic lattice, so a run repeats bit "
+                   "for bit without it); recorded in the resolved scene", lo=0)
     name: str = _p("run", "name of the run (used in file headers)")
     dt_floor: float = _p(1e-9, "stop with a crash snapshot if the step falls below this",
                          lo=0.0, unit="t_unit")
@@ -152,8 +155,8 @@ class SPHParams:
                            "~100+, Dehnen & Aly 2012; cubic spline ~58)", lo=8)
     hfloor: float = _p(0.0, "smallest smoothing length (thesis eq. 3.1, c)", lo=0.0,
                        unit="Rsun")
-    hceiling: float = _p(math.inf, "largest smoothing length (thesis eq. 3.1, a + c)",
-                         lo=0.0, lo_open=True, unit="Rsun")
+    hceiling: float = _p(math.inf, "largest smoothing length (thesis eq. 3.1, a + c; inf: "
+                         "none)", lo=0.0, lo_open=True, unit="Rsun", inf_ok=True)
     h_law: str = _p("neighbours", "how h follows rho: neighbours (n_neighbours inside 2h, "
                     "clamped to [hfloor, hceiling]) or limited (StarSmasher's limited h, "
                     "thesis eq. 3.1: h = hfloor + 1/(1/(hceiling - hfloor) + b_i rho^(1/3)), "
@@ -221,6 +224,20 @@ class TimestepParams:
                         "proximity_factor) or 'starsmasher' (tstep.f's limit of a compact "
                         "object: 1 / (v / (cn5 r) + sqrt(a / r) / cn6) with r^2 = d^2 + cn7 "
                         "eps^2 and v, a relative)", choices=("hybrid", "starsmasher"))
+    sph: str = _p("hybrid", "the gas particles' own limits: 'hybrid' (sph.courant x the "
+                  "smallest of h / v_sig, sqrt(h / |a|) and u / |du/dt| where du/dt < 0) or "
+                  "'starsmasher' (tstep.f: 1 / (1/dt1 + 1/dt2 + 1/dt3 + 1/dt4) with "
+                  "dt1 = cn1 h / sqrt(uijmax), dt2 = cn2 sqrt(h / |a - abar|), "
+                  "dt3 = cn3 u / |du/dt|, dt4 = cn4 sqrt(uijmax) / |a - abar|; "
+                  "hybrid.sph.timestep)", choices=("hybrid", "starsmasher"))
+    cn1: float = _p(0.5, "StarSmasher's cn1 (timestep.sph = 'starsmasher'; init.f's default)",
+                    lo=0.0, lo_open=True)
+    cn2: float = _p(0.06, "StarSmasher's cn2 (timestep.sph = 'starsmasher'; 1e30 or inf: off)",
+                    lo=0.0, lo_open=True, inf_ok=True)
+    cn3: float = _p(0.06, "StarSmasher's cn3 (timestep.sph = 'starsmasher')", lo=0.0,
+                    lo_open=True)
+    cn4: float = _p(1e30, "StarSmasher's cn4 (timestep.sph = 'starsmasher'; 1e30 or inf: off)",
+                    lo=0.0, lo_open=True, inf_ok=True)
     cn5: float = _p(0.02, "StarSmasher's cn5 (timestep.proximity = 'starsmasher')", lo=0.0,
                     lo_open=True)
     cn6: float = _p(0.02, "StarSmasher's cn6 (timestep.proximity = 'starsmasher')", lo=0.0,
@@ -349,6 +366,9 @@ def _coerce(key: str, f: dataclasses.Field, value: Any):
         value = float(value)
         if math.isnan(value):
             raise SceneError(key, "got nan: must be a number")
+        if math.isinf(value) and not meta.get("inf_ok"):
+            # run.t_end = inf would run forever, an infinite length or mass means nothing
+            raise SceneError(key, f"got {value!r}: must be finite")
     choices = meta.get("choices")
     if choices is not None and value not in choices:
         raise SceneError(key, f"got {value!r}: must be one of {', '.join(map(repr, choices))}")

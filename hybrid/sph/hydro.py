@@ -18,6 +18,7 @@ from hybrid.sph.density import compute_density, h_log_slope, point_mass_zeta
 from hybrid.sph.eos import ideal_eos, ideal_radiation_eos
 from hybrid.sph.forces import (VISCOSITY_IDS, hydro_forces, hydro_subset_forces,
                                list_work_arrays)
+from hybrid.sph.timestep import starsmasher_sph_timesteps
 from hybrid.stage import Stage
 from hybrid.tree.kdtree import build_tree, refit_tree
 
@@ -319,6 +320,15 @@ class Hydro(Stage):
         cooling = gas.du < 0.0
         dt[cooling] = np.minimum(dt[cooling], gas.u[cooling] / -gas.du[cooling])
         return self.p.courant * dt
+
+    def starsmasher_timesteps(self, gas, acc, cn1: float, cn2: float, cn3: float,
+                              cn4: float) -> np.ndarray:
+        """Each particle's step by StarSmasher's SPH limits (timestep.sph = "starsmasher":
+        tstep.f's 1 / (1/dt1 + 1/dt2 + 1/dt3 + 1/dt4); hybrid.sph.timestep), ``acc`` the
+        whole acceleration, on the last density pass's pair lists where they still hold."""
+        p = self.p
+        return starsmasher_sph_timesteps(gas, acc, self.kid, p.av_alpha, p.av_beta, cn1, cn2,
+                                         cn3, cn4, box=self.box, lists=self.pair_lists())
 
     def timestep(self, gas, acc=None) -> float:
         """Global step: the smallest of particle_timesteps (Courant C h / v_sig, force

@@ -137,6 +137,8 @@ def test_thesis_starsmasher_differs_from_thesis_only_in_its_documented_keys(scen
     assert differ == {"run.name", "sph.kernel", "sph.n_neighbours", "sph.viscosity",
                       "sph.h_law", "sph.hfloor", "sph.hceiling",
                       "gravity.point_mass_softening", "bh.softening", "timestep.subcycle",
+                      "timestep.sph", "timestep.cn1", "timestep.cn2", "timestep.cn3",
+                      "timestep.proximity", "timestep.cn5", "timestep.cn6", "timestep.cn7",
                       "star.profile", "star.profile_fallback", "star.placement"}
     header = (scenes_dir / "thesis_starsmasher.toml").read_text().split("[run]")[0]
     for key in differ - {"run.name"}:
@@ -145,6 +147,26 @@ def test_thesis_starsmasher_differs_from_thesis_only_in_its_documented_keys(scen
                                      "run.t_end=0.05", "output.diagnostics_dt=0.05"])
     sim = hybrid.Simulation(small).run()
     assert sim.coupling.average and sim.hydro.point_mass_zeta
+    assert np.all(np.isfinite(sim.diagnostics["e_tot"]))
+
+
+def test_thesis_sink_differs_from_thesis_only_in_its_documented_keys(scenes_dir):
+    """data/scenes/thesis_sink.toml (the full scene in under two hours) is thesis.toml with a
+    sink of 1 Rsun and the cubic spline, each named in its header; it builds the sink."""
+    ours = Scene.from_toml(scenes_dir / "thesis.toml").to_dict()
+    sink_scene = Scene.from_toml(scenes_dir / "thesis_sink.toml")
+    theirs = sink_scene.to_dict()
+    differ = {f"{sec}.{k}" for sec in ours for k in ours[sec]
+              if ours[sec][k] != theirs[sec][k]}
+    assert differ == {"run.name", "accretion.sink", "accretion.r_acc", "sph.kernel",
+                      "sph.n_neighbours"}
+    header = (scenes_dir / "thesis_sink.toml").read_text().split("[run]")[0]
+    for key in differ - {"run.name"}:
+        assert key in header
+    small = sink_scene.with_overrides(["star.n_particles=300", "star.relax=false",
+                                       "run.t_end=0.05", "output.diagnostics_dt=0.05"])
+    sim = hybrid.Simulation(small).run()
+    assert sim.stages.sink is not None
     assert np.all(np.isfinite(sim.diagnostics["e_tot"]))
 
 
