@@ -1,10 +1,13 @@
-"""Command line: ``hybrid run | info``.
+"""Command line: ``hybrid run | resume | info``.
 
 ``hybrid run SCENE.toml --out DIR [--set section.key=value ...]`` runs a scene into a run
 directory. Bad input (an unknown key, a wrong type, a value out of range, an unusable output
 directory) exits with status 2 and one line ``error: ...`` on stderr naming the key, before
 anything is written. While it runs, a progress line goes to stdout about once a minute
 (``--progress SECONDS``; ``--quiet`` for none), and a summary line at the end.
+``hybrid resume RUN_DIR [--set run.t_end=...]`` continues a run from its checkpoint, bit for
+bit as if it had not stopped (hybrid.driver.Simulation.from_checkpoint); only the keys of
+when to stop and what to write may change.
 """
 from __future__ import annotations
 
@@ -40,8 +43,20 @@ def _parser() -> argparse.ArgumentParser:
                         "output after every SECONDS of wall time (default 60; 0: every "
                         "output)")
     r.add_argument("--quiet", action="store_true", help="no progress or summary lines")
-    i = sub.add_parser("info", help="show the resolved scene and its active stages")
-    i.add_argument("scene", help="scene TOML file")
+    c = sub.add_parser("resume", help="continue a run from its checkpoint")
+    c.add_argument("run_dir", help="run directory (holding checkpoint.h5)")
+    c.add_argument("--set", dest="overrides", action="append", default=[],
+                   metavar="SECTION.KEY=VALUE",
+                   help="change when the run stops or what it writes (run.t_end, "
+                        "run.max_steps, run.dt_floor, output.*_dt); other keys are refused")
+    for a in r._actions:
+        if a.dest in ("progress", "quiet"):
+            c._add_action(a)
+    i = sub.add_parser("info", help="summarise a run directory or a snapshot, or show a "
+                       "scene resolved with its stages")
+    i.add_argument("scene", metavar="RUN_DIR | SNAPSHOT | SCENE",
+                   help="a run directory (how far it got, N, masses, energy error, stages, "
+                        "wall time, whether it finished), a snapshot .h5, or a scene TOML")
     i.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="SECTION.KEY=VALUE")
     return p
@@ -56,6 +71,12 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     from hybrid.scene import Scene, SceneError
 
+    if args.command == "resume":
+        return _resume(args)
+    if args.command == "info":
+        target = Path(args.scene)
+        if target.is_dir() or target.suffix in (".h5", ".hdf5"):
+            return _summary(target, args.overrides)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)   # printed as notes below
@@ -67,11 +88,40 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "info":
         return _info(scene)
     from hybrid.driver import RunDirectoryError, Simulation
+    from hybrid.stars.profiles import ProfileError
 
     try:
         sim = Simulation(scene, args.out, overwrite=args.overwrite)
     except (SceneError, RunDirectoryError) as exc:
         return _fail(str(exc))
+    except ProfileError as exc:   # read when the star is built, before anything is written
+        return _fail(f"star.profile: {exc}")
+    return _run(sim, args, args.out)
+
+
+def _resume(args) -> int:
+    """``hybrid resume RUN_DIR``: Simulation.from_checkpoint, then on as ``run``."""
+    from hybrid.driver import RunDirectoryError, Simulation
+    from hybrid.scene import SceneError
+
+    if args.progress < 0:
+        return _fail(f"--progress: got {args.progress:g}; give seconds >= 0")
+    try:
+        sim = Simulation.from_checkpoint(Path(args.run_dir) / "checkpoint.h5",
+                                         args.overrides)
+    except (SceneError, RunDirectoryError) as exc:
+        return _fail(str(exc))
+    except (OSError, ValueError, KeyError) as exc:
+        return _fail(f"{args.run_dir}: cannot resume from its checkpoint ({exc})")
+    if not args.quiet:
+        print(f"{sim.scene.run.name}: resuming at t = {sim.t:.6g} (step {sim.state.steps}) "
+              f"to run.t_end = {sim.scene.run.t_end:g}", flush=True)
+    return _run(sim, args, args.run_dir)
+
+
+def _run(sim, args, out) -> int:
+    """Run ``sim`` to its run.t_end with progress lines and a summary (``run``, ``resume``)."""
+    scene = sim.scene
     if args.progress < 0:
         return _fail(f"--progress: got {args.progress:g}; give seconds >= 0")
     t0 = time.perf_counter()
@@ -82,14 +132,17 @@ def main(argv: list[str] | None = None) -> int:
     except FloatingPointError as exc:
         # a numerical stop (step below run.dt_floor, u < 0): not bad input, so status 1
         sys.stderr.write(f"error: {exc}; state at the stop in "
-                         f"{Path(args.out) / 'snapshots' / 'crash.h5'}\n")
+                         f"{Path(out) / 'snapshots' / 'crash.h5'}\n")
         return 1
     if not args.quiet:
         d = sim.diagnostics
-        e0, e1 = d["e_tot"][0], d["e_tot"][-1]
+        # what the run conserves: e_tot with the ledgers of what the sink took out and the
+        # feedback put in
+        e = d["e_tot"] + d["e_acc_cum"] - d["e_fb_cum"]
+        e0, e1 = e[0], e[-1]
         print(f"{scene.run.name}: t = {sim.t:.6g} t_unit in {sim.state.steps} steps, "
-              f"{time.perf_counter() - t0:.2f} s wall; relative energy change "
-              f"{(e1 - e0) / abs(e0) if e0 else 0.0:.3e}; output in {args.out}")
+              f"{time.perf_counter() - t0:.2f} s wall; relative change of e_tot + e_acc_cum "
+              f"- e_fb_cum {(e1 - e0) / abs(e0) if e0 else 0.0:.3e}; output in {out}")
     return 0
 
 
@@ -125,6 +178,22 @@ class _Progress:
               f"~{_duration(rate * max(self.t_end - sim.t, 0.0))} left at that rate",
               flush=True)
         self.t, self.wall = sim.t, now
+
+
+def _summary(target: Path, overrides) -> int:
+    """``hybrid info RUN_DIR | SNAPSHOT`` (hybrid.analysis.summary)."""
+    from hybrid.analysis.summary import run_summary, snapshot_summary
+
+    if overrides:
+        return _fail("--set: applies to a scene file, not to a run directory or a snapshot")
+    if not target.exists():
+        return _fail(f"{target}: no such file or directory")
+    try:
+        lines = run_summary(target) if target.is_dir() else snapshot_summary(target)
+    except ValueError as exc:
+        return _fail(str(exc))
+    print("\n".join(lines))
+    return 0
 
 
 def _info(scene) -> int:

@@ -19,6 +19,7 @@ one per ``output.snapshot_dt``, one at the end) and ``checkpoint.h5``.
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -27,12 +28,13 @@ import numpy as np
 from hybrid.analysis.diagnostics import diagnostics_row
 from hybrid.bridge import Bridge
 from hybrid.initial import build_initial
-from hybrid.io.checkpoint import write_checkpoint
-from hybrid.io.diagnostics import COLUMNS, DiagnosticsWriter
+from hybrid.io.checkpoint import read_checkpoint, write_checkpoint
+from hybrid.io.diagnostics import COLUMNS, DiagnosticsWriter, keep_diagnostics_until
 from hybrid.io.snapshot import write_snapshot
 from hybrid.nbody import PointMasses
 from hybrid.pipeline import build_stages
-from hybrid.scene import Scene
+from hybrid.resources import check_memory
+from hybrid.scene import Scene, SceneError, resume_scene
 from hybrid.state import RunState
 from hybrid.units import get_units
 
@@ -63,28 +65,81 @@ class Simulation:
 
     def __init__(self, scene: Scene, out: str | Path | None = None, *, overwrite: bool = False):
         scene.validate()
-        self.scene = scene
-        self.units = get_units(scene.units.constants)
-        self.out = Path(out) if out is not None else None
-        if self.out is not None:
-            _check_run_directory(self.out, overwrite)
+        out = Path(out) if out is not None else None
+        if out is not None:
+            _check_run_directory(out, overwrite)
         # the stages first: a scene naming physics that is not available is refused before
         # the star is built (and relaxed)
-        self.stages = build_stages(scene, self.units)
+        self._build(scene, out)
+        check_memory(scene)   # a clear error now, not numpy's MemoryError in the set-up
         gas, pts, box, self.setup = build_initial(scene)
-        self.box = box
-        if self.stages.hydro is not None:
-            self.stages.hydro.set_box(box)  # a test box's period comes with its particles
-        self.points: Optional[PointMasses] = (
-            self.stages.nbody.start(pts) if pts is not None else None)
-        self.bridge = (Bridge(scene.timestep, self.stages.hydro, self.stages.gravity,
-                              self.stages.coupling, self.stages.limiters)
-                       if gas is not None else None)
-        self.state = RunState(gas=gas)
+        self._assemble(gas, self.stages.nbody.start(pts) if pts is not None else None, box)
+        self.state = RunState(gas=gas, extra={"box": [float(b) for b in self.box]})
+
+    def _build(self, scene: Scene, out: Optional[Path]) -> None:
+        """The scene's units and stages, and empty outputs."""
+        self.scene = scene
+        self.units = get_units(scene.units.constants)
+        self.out = out
+        self.stages = build_stages(scene, self.units)
         self._callbacks: list[Callable] = []
         self._rows: dict[str, list] = {c: [] for c in COLUMNS}
         self._diag_writer: Optional[DiagnosticsWriter] = None
         self._started = False
+        self._resumed = False
+
+    def _assemble(self, gas, points: Optional[PointMasses], box) -> None:
+        """The periodic box, the point masses and the Bridge for this gas."""
+        self.box = np.asarray(box, np.float64)
+        if self.stages.hydro is not None:
+            self.stages.hydro.set_box(self.box)  # a test box's period comes with its particles
+        self.points = points
+        self.bridge = (Bridge(self.scene.timestep, self.stages.hydro, self.stages.gravity,
+                              self.stages.coupling, self.stages.limiters)
+                       if gas is not None else None)
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, overrides: list[str] | None = None, *,
+                        out: str | Path | None = None) -> "Simulation":
+        """Continue a run from its checkpoint (``RUN_DIR/checkpoint.h5``), exactly: the
+        gas, REBOUND's state with IAS15's internals, the clock, counters and ledgers, the
+        split's state and every stage's arrays and numbers are those the run had, so the
+        steps that follow are bit for bit those the run would have taken (the first is the
+        one after the checkpoint; nothing is recomputed). ``overrides`` may change only
+        RESUME_KEYS (when to stop and what to write); any other key would change the
+        physics of the run and is refused (SceneError naming it). Outputs continue in
+        ``out`` (default: the checkpoint's folder): diagnostics rows and snapshots written
+        after the checkpoint by the run that stopped are dropped and written again."""
+        path = Path(path)
+        if path.is_dir():
+            path = path / "checkpoint.h5"
+        if not path.is_file():
+            raise RunDirectoryError(f"{path}: no checkpoint to resume from")
+        run, text, blob, saved = read_checkpoint(path)
+        scene = resume_scene(text, overrides or [], path.parent)
+        if scene.run.t_end <= run.t * (1 + 1e-15):
+            raise SceneError("run.t_end", f"the run has reached t = {run.t:.6g} (run.t_end = "
+                             f"{scene.run.t_end:g}): give a later run.t_end to continue it")
+        sim = cls.__new__(cls)
+        sim._build(scene, Path(out) if out is not None else path.parent)
+        points = PointMasses.from_bytes(blob) if blob is not None else None
+        sim._assemble(run.gas, points, run.extra.get("box", (0.0, 0.0, 0.0)))
+        sim.setup = {"resumed_from": str(path)}
+        for stage in sim.stages:
+            if stage.name in saved:
+                stage.restore(saved[stage.name])
+        if sim.bridge is not None and "bridge" in saved:
+            sim.bridge.restore(saved["bridge"])
+        sim.state = run
+        sim._resumed = True
+        # outputs whose interval changed are next due at the new interval's next multiple
+        o, old = scene.output, resume_scene(text, [], path.parent).output
+        for key, attr in (("diagnostics_dt", "next_diagnostics"),
+                          ("snapshot_dt", "next_snapshot"),
+                          ("checkpoint_dt", "next_checkpoint")):
+            if getattr(o, key) != getattr(old, key):
+                setattr(run, attr, sim._after(run.t, getattr(o, key)))
+        return sim
 
     # -- public API -----------------------------------------------------------------------------
     @property
@@ -132,6 +187,8 @@ class Simulation:
     def run(self, t_end: float | None = None) -> "Simulation":
         """Advance to t_end (default: run.t_end), writing outputs on schedule."""
         t_end = self.scene.run.t_end if t_end is None else float(t_end)
+        # the wall time spent on the run, over all its resumes (checkpoints keep it)
+        self._wall = (time.perf_counter(), float(self.state.extra.get("wall_s", 0.0)))
         self._start()
         try:
             while self.state.t < t_end * (1 - 1e-15) and self.state.steps < \
@@ -243,6 +300,23 @@ class Simulation:
         gas.u[:] = u_half + half * du_close
         if np.any(gas.u < 0.0):
             self._crash("negative internal energy (step too long for du/dt)")
+        self._check_finite()
+
+    def _check_finite(self) -> None:
+        """Stop with a crash snapshot at the first step that leaves a NaN or inf in the
+        gas's primary state or the point masses (a step continued from one spreads it to
+        every neighbour, and the run's output would be garbage from there on)."""
+        gas = self.state.gas
+        for name in ("pos", "vel", "u", "h"):
+            a = getattr(gas, name)
+            if not np.isfinite(a).all():
+                bad = np.flatnonzero(~np.isfinite(a.reshape(gas.n, -1)).all(axis=1))
+                self._crash(f"non-finite gas.{name} for {bad.size} particle(s) (IDs "
+                            f"{', '.join(str(i) for i in gas.ids[bad[:5]])}"
+                            f"{', ...' if bad.size > 5 else ''})")
+        if self.points is not None and not (np.isfinite(self.points.positions()).all()
+                                            and np.isfinite(self.points.velocities()).all()):
+            self._crash("non-finite point-mass position or velocity")
 
     def _accrete(self, dt: float) -> None:
         """Let the stages that take gas out (a sink, hybrid.bh.sink) do so, after the drift
@@ -307,10 +381,15 @@ class Simulation:
         if self._started:
             return
         self._started = True
+        if self._resumed:
+            self._start_resumed()
+            return
         if self.state.gas is not None:
             self._forces()
         o, st = self.scene.output, self.state
-        st.next_diagnostics, st.next_snapshot, st.next_checkpoint = 0.0, 0.0, o.checkpoint_dt
+        # a checkpoint at t = 0 too: a run killed before its first interval resumes without
+        # building (and relaxing) its star again
+        st.next_diagnostics, st.next_snapshot, st.next_checkpoint = 0.0, 0.0, 0.0
         if self.out is not None:
             (self.out / "snapshots").mkdir(parents=True, exist_ok=True)
             # --overwrite: an earlier, longer run must not leave snapshots behind
@@ -319,6 +398,30 @@ class Simulation:
             self.scene.write(self.out / "scene.toml")
             self._diag_writer = DiagnosticsWriter(self.out / "diagnostics.csv")
         self._scheduled_outputs()
+
+    def _start_resumed(self) -> None:
+        """Outputs of a resumed run: the diagnostics rows up to the checkpoint's time are
+        kept (and read back into sim.diagnostics), later ones and later snapshots, written
+        by the run after its last checkpoint, are removed; the scene is rewritten with its
+        new keys."""
+        if self.out is None:
+            return
+        st = self.state
+        (self.out / "snapshots").mkdir(parents=True, exist_ok=True)
+        for old in (self.out / "snapshots").glob("snap_*.h5"):
+            if int(old.stem.split("_")[1]) >= st.n_snapshot:
+                old.unlink()
+        # the temporary files of writes a kill interrupted (hybrid.io.atomic: never renamed
+        # onto their target, so no output is lost with them)
+        for folder in (self.out, self.out / "snapshots"):
+            for tmp in folder.glob(".*.tmp"):
+                tmp.unlink()
+        self.scene.write(self.out / "scene.toml")
+        kept = keep_diagnostics_until(self.out / "diagnostics.csv", st.t)
+        for row in kept:
+            for k in COLUMNS:
+                self._rows[k].append(row.get(k, 0.0))
+        self._diag_writer = DiagnosticsWriter(self.out / "diagnostics.csv", append=True)
 
     def _next_output_time(self) -> float:
         st = self.state
@@ -343,8 +446,9 @@ class Simulation:
             self._write_snapshot()
             st.next_snapshot = self._after(st.t, o.snapshot_dt)
         if self._due(st.t, st.next_checkpoint, o.checkpoint_dt):
-            self._write_checkpoint()
+            # the next time first: the checkpoint holds the state after this time's outputs
             st.next_checkpoint = self._after(st.t, o.checkpoint_dt)
+            self._write_checkpoint()
 
     def _final_outputs(self) -> None:
         st = self.state
@@ -383,13 +487,14 @@ class Simulation:
         st.extra["last_snapshot_t"] = st.t
 
     def _write_checkpoint(self) -> None:
+        if getattr(self, "_wall", None) is not None:
+            t0, before = self._wall
+            self.state.extra["wall_s"] = before + time.perf_counter() - t0
         if self.out is not None:
             blob = self.points.to_bytes() if self.points is not None else None
-            arrays = {s.name: s.arrays() for s in self.stages if s.arrays()}
+            arrays = {s.name: s.state() for s in self.stages if s.state()}
             if self.bridge is not None and self.bridge.state is not None:
-                sp = self.bridge.state
-                arrays["bridge"] = dict(self.bridge.arrays(), dt_next=np.float64(sp.dt_next),
-                                        dt_sub_next=np.float64(sp.dt_sub_next))
+                arrays["bridge"] = self.bridge.saved()
             write_checkpoint(self.out / "checkpoint.h5", self.state, self.scene, blob, arrays)
 
 

@@ -23,7 +23,7 @@ from typing import Any, Optional
 import warnings
 
 __all__ = ["Scene", "SceneError", "SECTIONS", "INITIAL_KINDS", "load_scene",
-           "scene_from_dict"]
+           "scene_from_dict", "resume_scene", "RESUME_KEYS"]
 
 
 class SceneError(ValueError):
@@ -515,6 +515,12 @@ class Scene:
             p = self.profile_path()
             if p is not None and not p.is_file():
                 raise SceneError("star.profile", f"profile file not found: {p}")
+            if self.has_gas and self.sph is not None and \
+                    self.star.n_particles < self.sph.n_neighbours:
+                raise SceneError("star.n_particles", f"got {self.star.n_particles}: an SPH "
+                                 f"star needs at least sph.n_neighbours = "
+                                 f"{self.sph.n_neighbours} particles (its kernels must find "
+                                 "their neighbours)")
         if self.sph is not None and self.sph.hfloor >= self.sph.hceiling:
             raise SceneError("sph.hfloor", f"got {self.sph.hfloor!r}: must be < sph.hceiling "
                              f"= {self.sph.hceiling:g} Rsun")
@@ -658,6 +664,27 @@ def scene_from_dict(data: dict, overrides: list[str] | None = None, *,
         warnings.warn(line, UserWarning, stacklevel=2)
     scene = Scene(**kwargs, base_dir=base_dir, notices=notices)
     return scene.validate()
+
+
+#: The keys a resumed run may change (hybrid.driver.Simulation.from_checkpoint): when it
+#: stops and what it writes. Every other key would change the physics of the run.
+RESUME_KEYS = ("run.t_end", "run.max_steps", "run.dt_floor", "output.snapshot_dt",
+               "output.diagnostics_dt", "output.checkpoint_dt")
+
+
+def resume_scene(text: str, overrides: list[str], base_dir: Path) -> "Scene":
+    """The resolved scene of a checkpoint (its TOML ``text``) with ``overrides`` of
+    RESUME_KEYS only (SceneError naming any other key)."""
+    for item in overrides:
+        section, name, _ = _parse_override(item)
+        if f"{section}.{name}" not in RESUME_KEYS:
+            raise SceneError(f"{section}.{name}", "cannot change when resuming: it would "
+                             "change the physics of the run (a resumed run may change "
+                             f"{', '.join(RESUME_KEYS)})")
+    with warnings.catch_warnings():
+        # the resolved scene's notices were given when the run started
+        warnings.simplefilter("ignore", UserWarning)
+        return scene_from_dict(tomllib.loads(text), overrides, base_dir=base_dir)
 
 
 def _split_notices(sections: dict) -> tuple[str, ...]:

@@ -39,6 +39,10 @@ class Stage:
     #: names of the per-particle arrays the stage keeps between calls (attributes, None
     #: until first computed): permuted with the gas (``reorder``) and written to checkpoints
     ARRAYS: tuple[str, ...] = ()
+    #: names of the other attributes a step reads from the previous one (numbers, or small
+    #: arrays that do not follow the gas): written to checkpoints, so that a resumed run
+    #: continues bit for bit (``state`` / ``restore``)
+    SCALARS: tuple[str, ...] = ()
 
     def describe(self) -> str:
         """One line: what this stage does with which settings."""
@@ -99,6 +103,25 @@ class Stage:
             if a is not None:
                 out[name] = a
         return out
+
+    def state(self) -> dict:
+        """Everything of the stage a checkpoint holds: its ARRAYS and SCALARS, by name
+        (those not yet computed left out)."""
+        out = self.arrays()
+        for name in self.SCALARS:
+            v = getattr(self, name)
+            if v is not None:
+                out[name] = np.asarray(v)
+        return out
+
+    def restore(self, saved: dict) -> None:
+        """Take back what ``state`` gave (read from a checkpoint): arrays as they are,
+        0-d values as Python numbers."""
+        for name, v in saved.items():
+            if name not in self.ARRAYS and name not in self.SCALARS:
+                raise ValueError(f"checkpoint: stage {self.name} keeps no '{name}'")
+            v = np.asarray(v)
+            setattr(self, name, v.item() if v.ndim == 0 else np.array(v))
 
     def reorder(self, order) -> None:
         """Permute the per-particle arrays the stage keeps (the gas was sorted by order)."""

@@ -62,6 +62,10 @@ class AccretionFeedback(Stage):
 
     level = "slow"
     TIMESTEP_DOC = "feedback heating C u / du_fb"
+    # the ledger's trapezoid takes the deposition of the step's start from the compute
+    # before (end_step), and the columns show the last compute's rates
+    SCALARS = ("deposited", "_deposited_start", "mdot_bondi", "mdot_edd", "mdot_bh",
+               "edot_fb", "n_fb")
 
     def __init__(self, scene, units, model, kid: int, sink=None):
         acc = scene.accretion

@@ -27,6 +27,8 @@ class PointMassCoupling(Stage):
     level = "fast"
     # the point masses' pull on each gas particle at the last compute
     ARRAYS = ("acc",)
+    # the gas's pull on each point mass (the next step's first kick of the point masses)
+    SCALARS = ("pm_acc",)
 
     def __init__(self, kid: int, average: bool = False):
         self.kid = int(kid)

@@ -25,7 +25,7 @@ from hybrid.state import GasState, RunState
 
 __all__ = ["write_checkpoint", "read_checkpoint", "FORMAT_VERSION"]
 
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 
 
 def write_checkpoint(path, run: RunState, scene, point_mass_blob: bytes | None,

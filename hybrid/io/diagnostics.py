@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["COLUMNS", "DiagnosticsWriter", "read_diagnostics"]
+__all__ = ["COLUMNS", "DiagnosticsWriter", "read_diagnostics", "keep_diagnostics_until"]
 
 COLUMNS = ("t", "dt", "steps", "e_kin", "e_pot", "e_int", "e_tot", "e_fb_cum",
            "px", "py", "pz", "lz", "mdot_bondi", "mdot_edd", "mdot_bh", "edot_fb",
@@ -60,6 +60,43 @@ def _fmt(v) -> str:
 
 
 def read_diagnostics(path: str | os.PathLike) -> dict[str, np.ndarray]:
-    """diagnostics.csv as a dict of column arrays."""
-    data = np.genfromtxt(path, delimiter=",", names=True, dtype=np.float64, ndmin=1)
-    return {name: np.asarray(data[name]) for name in data.dtype.names}
+    """diagnostics.csv as a dict of column arrays (float64). A last line cut short (a run
+    killed while writing it) is left out."""
+    header, rows = _parse(Path(path).read_text().splitlines())
+    table = np.array([[float(v) for v in r] for r in rows], dtype=np.float64).reshape(
+        len(rows), len(header))
+    return {name: table[:, k].copy() for k, name in enumerate(header)}
+
+
+def _parse(lines: list[str], t_max: float = np.inf):
+    """(header, rows as lists of numbers) of diagnostics.csv's lines: the rows up to the
+    first that is incomplete or has t > t_max."""
+    header = lines[0].split(",") if lines else list(COLUMNS)
+    rows = []
+    for line in lines[1:]:
+        fields = line.split(",")
+        if len(fields) != len(header):
+            break
+        try:
+            # _fmt writes ints bare and floats with repr (a '.', an exponent, inf or nan)
+            values = [float(v) if any(c in v for c in ".enN") else int(v) for v in fields]
+        except ValueError:
+            break
+        if values[0] > t_max:
+            break
+        rows.append(values)
+    return header, rows
+
+
+def keep_diagnostics_until(path: str | os.PathLike, t: float) -> list[dict]:
+    """Cut diagnostics.csv back to its rows with time <= t (a run resumed from its
+    checkpoint at t writes the later ones again; a line cut short by a kill is dropped too),
+    rewritten atomically; returns the kept rows as dicts (ints for integer fields). A missing
+    file becomes one with only the header."""
+    from hybrid.io.atomic import atomic_write_text
+
+    path = Path(path)
+    lines = path.read_text().splitlines() if path.exists() else []
+    header, rows = _parse(lines, t)
+    atomic_write_text(path, "\n".join([",".join(header)] + lines[1:1 + len(rows)]) + "\n")
+    return [dict(zip(header, r)) for r in rows]

@@ -39,6 +39,9 @@ class Hydro(Stage):
 
     name = "sph.hydro"
     level = "slow"
+    # the pair lists' row length: a run whose rows grew takes the list path where a fresh
+    # one would walk the tree once (another summation order), so a resume needs it
+    SCALARS = ("_row_len",)
 
     def __init__(self, sph: SPHParams | None, eos: EOSParams | None, units, box=None,
                  self_gravity: bool = False, point_mass_zeta: bool = False):

@@ -34,7 +34,9 @@ def test_checkpoint_round_trip(finished):
     for name, a in sim.gas.arrays().items():
         np.testing.assert_array_equal(getattr(run.gas, name), a, err_msg=name)
     # the stages' own arrays and the split
-    assert set(stages) == {"gravity.tree", "gravity.point_mass", "bridge"}
+    assert set(stages) == {"sph.hydro", "gravity.tree", "gravity.point_mass", "bridge"}
+    assert stages["sph.hydro"]["_row_len"] == sim.hydro._row_len
+    np.testing.assert_array_equal(stages["gravity.point_mass"]["pm_acc"], sim.coupling.pm_acc)
     np.testing.assert_array_equal(stages["gravity.tree"]["g_ref"], sim.gravity.g_ref)
     np.testing.assert_array_equal(stages["gravity.point_mass"]["acc"], sim.coupling.acc)
     sp = sim.bridge.state

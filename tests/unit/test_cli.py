@@ -87,13 +87,23 @@ def test_bad_override_exits_2(tmp_path, scenes_dir, override, key):
     # the feedback needs a BH and gas to feed it
     ("star.toml", "accretion.model=PK", "accretion.model"),
     ("orbit.toml", "accretion.model=T", "accretion.model"),
+    # what a new user tries: each ran forever or raised a traceback before 2026-12-17
+    ("thesis.toml", "run.t_end=inf", "run.t_end"),
+    ("star.toml", "star.n_particles=1", "star.n_particles"),
+    ("star.toml", "star.n_particles=1000000000000", "star.n_particles"),   # memory
+    ("star.toml", "star.profile=NOTAPROFILE", "star.profile"),
 ])
 def test_bad_physics_combinations_exit_2(tmp_path, scenes_dir, scene, override, key):
     if key == "star.mass":
         # a tabulated profile fixes the mass: the scene must agree with it
         prof = tmp_path / "p.txt"
         prof.write_text("0 0 1e17 10 0.7 0.28\n1.99e33 6.96e10 1e3 1e-6 0.7 0.28\n")
-        override = [override, f"star.profile='{prof}'", "star.radius=1.0", "star.n_particles=50"]
+        override = [override, f"star.profile='{prof}'", "star.radius=1.0", "star.n_particles=200"]
+    elif "NOTAPROFILE" in override:
+        # a file that exists but is not a profile
+        junk = tmp_path / "notes.txt"
+        junk.write_text("these are my notes, not a stellar profile\n")
+        override = [override.replace("NOTAPROFILE", f"'{junk}'")]
     else:
         override = [override]
     out = tmp_path / "run"

@@ -112,7 +112,7 @@ def test_profile_fallback_runs_the_polytrope_and_says_so(tmp_path):
     assert [str(w.message) for w in caught] == list(s.notices)
     # the resolved scene says what runs, and keeps the notice through overrides
     assert 'profile = "polytrope"' in s.to_toml()
-    assert s.with_overrides(["star.n_particles=100"]).notices == s.notices
+    assert s.with_overrides(["star.n_particles=300"]).notices == s.notices
 
 
 def test_averaged_softening_with_the_split_comes_with_a_notice():
