@@ -37,21 +37,14 @@ def _parser() -> argparse.ArgumentParser:
                    metavar="SECTION.KEY=VALUE", help="override a scene key (repeatable)")
     r.add_argument("--overwrite", action="store_true",
                    help="replace a run already in --out")
-    r.add_argument("--progress", type=float, default=60.0, metavar="SECONDS",
-                   help="a progress line (time reached, wall time, the recent cost per "
-                        "t_unit and the time left at that rate) at the first diagnostics "
-                        "output after every SECONDS of wall time (default 60; 0: every "
-                        "output)")
-    r.add_argument("--quiet", action="store_true", help="no progress or summary lines")
+    _progress_options(r)
     c = sub.add_parser("resume", help="continue a run from its checkpoint")
     c.add_argument("run_dir", help="run directory (holding checkpoint.h5)")
     c.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="SECTION.KEY=VALUE",
                    help="change when the run stops or what it writes (run.t_end, "
                         "run.max_steps, run.dt_floor, output.*_dt); other keys are refused")
-    for a in r._actions:
-        if a.dest in ("progress", "quiet"):
-            c._add_action(a)
+    _progress_options(c)
     i = sub.add_parser("info", help="summarise a run directory or a snapshot, or show a "
                        "scene resolved with its stages")
     i.add_argument("scene", metavar="RUN_DIR | SNAPSHOT | SCENE",
@@ -60,6 +53,16 @@ def _parser() -> argparse.ArgumentParser:
     i.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="SECTION.KEY=VALUE")
     return p
+
+
+def _progress_options(p) -> None:
+    """--progress and --quiet, for the commands that run (run, resume)."""
+    p.add_argument("--progress", type=float, default=60.0, metavar="SECONDS",
+                   help="a progress line (time reached, wall time, the recent cost per "
+                        "t_unit and the time left at that rate) at the first diagnostics "
+                        "output after every SECONDS of wall time (default 60; 0: every "
+                        "output)")
+    p.add_argument("--quiet", action="store_true", help="no progress or summary lines")
 
 
 def _fail(msg: str) -> int:
@@ -104,8 +107,6 @@ def _resume(args) -> int:
     from hybrid.driver import RunDirectoryError, Simulation
     from hybrid.scene import SceneError
 
-    if args.progress < 0:
-        return _fail(f"--progress: got {args.progress:g}; give seconds >= 0")
     try:
         sim = Simulation.from_checkpoint(Path(args.run_dir) / "checkpoint.h5",
                                          args.overrides)

@@ -87,6 +87,7 @@ class Simulation:
         self._diag_writer: Optional[DiagnosticsWriter] = None
         self._started = False
         self._resumed = False
+        self._wall = None   # (perf_counter at run(), wall seconds before it), set by run()
 
     def _assemble(self, gas, points: Optional[PointMasses], box) -> None:
         """The periodic box, the point masses and the Bridge for this gas."""
@@ -116,7 +117,8 @@ class Simulation:
         if not path.is_file():
             raise RunDirectoryError(f"{path}: no checkpoint to resume from")
         run, text, blob, saved = read_checkpoint(path)
-        scene = resume_scene(text, overrides or [], path.parent)
+        old = resume_scene(text, [], path.parent)
+        scene = resume_scene(text, overrides, path.parent) if overrides else old
         if scene.run.t_end <= run.t * (1 + 1e-15):
             raise SceneError("run.t_end", f"the run has reached t = {run.t:.6g} (run.t_end = "
                              f"{scene.run.t_end:g}): give a later run.t_end to continue it")
@@ -133,7 +135,7 @@ class Simulation:
         sim.state = run
         sim._resumed = True
         # outputs whose interval changed are next due at the new interval's next multiple
-        o, old = scene.output, resume_scene(text, [], path.parent).output
+        o, old = scene.output, old.output
         for key, attr in (("diagnostics_dt", "next_diagnostics"),
                           ("snapshot_dt", "next_snapshot"),
                           ("checkpoint_dt", "next_checkpoint")):
@@ -309,7 +311,8 @@ class Simulation:
         gas = self.state.gas
         for name in ("pos", "vel", "u", "h"):
             a = getattr(gas, name)
-            if not np.isfinite(a).all():
+            # one sum per array (no temporary): a NaN or inf anywhere makes it non-finite
+            if not math.isfinite(float(a.sum())):
                 bad = np.flatnonzero(~np.isfinite(a.reshape(gas.n, -1)).all(axis=1))
                 self._crash(f"non-finite gas.{name} for {bad.size} particle(s) (IDs "
                             f"{', '.join(str(i) for i in gas.ids[bad[:5]])}"
@@ -487,12 +490,12 @@ class Simulation:
         st.extra["last_snapshot_t"] = st.t
 
     def _write_checkpoint(self) -> None:
-        if getattr(self, "_wall", None) is not None:
+        if self._wall is not None:
             t0, before = self._wall
             self.state.extra["wall_s"] = before + time.perf_counter() - t0
         if self.out is not None:
             blob = self.points.to_bytes() if self.points is not None else None
-            arrays = {s.name: s.state() for s in self.stages if s.state()}
+            arrays = {s.name: st for s in self.stages if (st := s.state())}
             if self.bridge is not None and self.bridge.state is not None:
                 arrays["bridge"] = self.bridge.saved()
             write_checkpoint(self.out / "checkpoint.h5", self.state, self.scene, blob, arrays)

@@ -126,23 +126,30 @@ def test_accretion_none_runs_byte_for_byte_as_no_accretion(scenes_dir, tmp_path)
     assert d["n_sub"].max() > 1
 
 
+def _keys_beyond_thesis(scenes_dir, name):
+    """(the scene data/scenes/<name>, the keys where it differs from thesis.toml); every
+    one but run.name must be named in the scene file's header."""
+    ours = Scene.from_toml(scenes_dir / "thesis.toml").to_dict()
+    scene = Scene.from_toml(scenes_dir / name)
+    theirs = scene.to_dict()
+    differ = {f"{sec}.{k}" for sec in ours for k in ours[sec]
+              if ours[sec][k] != theirs[sec][k]}
+    header = (scenes_dir / name).read_text().split("[run]")[0]
+    for key in differ - {"run.name"}:
+        assert key in header, f"{name}: {key} differs from thesis.toml, not in its header"
+    return scene, differ
+
+
 def test_thesis_starsmasher_differs_from_thesis_only_in_its_documented_keys(scenes_dir):
     """data/scenes/thesis_starsmasher.toml is thesis.toml with StarSmasher's choices, each
     named in its header; it builds StarSmasher's stages and runs."""
-    ours = Scene.from_toml(scenes_dir / "thesis.toml").to_dict()
-    ss_scene = Scene.from_toml(scenes_dir / "thesis_starsmasher.toml")
-    theirs = ss_scene.to_dict()
-    differ = {f"{sec}.{k}" for sec in ours for k in ours[sec]
-              if ours[sec][k] != theirs[sec][k]}
+    ss_scene, differ = _keys_beyond_thesis(scenes_dir, "thesis_starsmasher.toml")
     assert differ == {"run.name", "sph.kernel", "sph.n_neighbours", "sph.viscosity",
                       "sph.h_law", "sph.hfloor", "sph.hceiling",
                       "gravity.point_mass_softening", "bh.softening", "timestep.subcycle",
                       "timestep.sph", "timestep.cn1", "timestep.cn2", "timestep.cn3",
                       "timestep.proximity", "timestep.cn5", "timestep.cn6", "timestep.cn7",
                       "star.profile", "star.profile_fallback", "star.placement"}
-    header = (scenes_dir / "thesis_starsmasher.toml").read_text().split("[run]")[0]
-    for key in differ - {"run.name"}:
-        assert key in header
     small = ss_scene.with_overrides(["star.n_particles=300", "star.relax=false",
                                      "run.t_end=0.05", "output.diagnostics_dt=0.05"])
     sim = hybrid.Simulation(small).run()
@@ -153,16 +160,9 @@ def test_thesis_starsmasher_differs_from_thesis_only_in_its_documented_keys(scen
 def test_thesis_sink_differs_from_thesis_only_in_its_documented_keys(scenes_dir):
     """data/scenes/thesis_sink.toml (the full scene in under two hours) is thesis.toml with a
     sink of 1 Rsun and the cubic spline, each named in its header; it builds the sink."""
-    ours = Scene.from_toml(scenes_dir / "thesis.toml").to_dict()
-    sink_scene = Scene.from_toml(scenes_dir / "thesis_sink.toml")
-    theirs = sink_scene.to_dict()
-    differ = {f"{sec}.{k}" for sec in ours for k in ours[sec]
-              if ours[sec][k] != theirs[sec][k]}
+    sink_scene, differ = _keys_beyond_thesis(scenes_dir, "thesis_sink.toml")
     assert differ == {"run.name", "accretion.sink", "accretion.r_acc", "sph.kernel",
                       "sph.n_neighbours"}
-    header = (scenes_dir / "thesis_sink.toml").read_text().split("[run]")[0]
-    for key in differ - {"run.name"}:
-        assert key in header
     small = sink_scene.with_overrides(["star.n_particles=300", "star.relax=false",
                                        "run.t_end=0.05", "output.diagnostics_dt=0.05"])
     sim = hybrid.Simulation(small).run()

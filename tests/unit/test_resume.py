@@ -1,7 +1,6 @@
 """Resume is exact: a run to T, and the same run to T/2 resumed from its checkpoint to T,
 write the same diagnostics rows and the same final snapshot, bit for bit (Sod; a small
 coupled run through periastron with the split active, with feedback on, and with a sink)."""
-import os
 from pathlib import Path
 
 import h5py
