@@ -1,4 +1,4 @@
-"""Command line: ``hybrid run | resume | info``.
+"""Command line: ``hybrid run | resume | info | plot``.
 
 ``hybrid run SCENE.toml --out DIR [--set section.key=value ...]`` runs a scene into a run
 directory. Bad input (an unknown key, a wrong type, a value out of range, an unusable output
@@ -8,6 +8,8 @@ anything is written. While it runs, a progress line goes to stdout about once a 
 ``hybrid resume RUN_DIR [--set run.t_end=...]`` continues a run from its checkpoint, bit for
 bit as if it had not stopped (hybrid.driver.Simulation.from_checkpoint); only the keys of
 when to stop and what to write may change.
+``hybrid plot RUN_DIR [RUN_DIR ...]`` writes the figures of runs (hybrid.analysis.plots,
+hybrid.analysis.maps) as PNGs, several runs overlaid.
 """
 from __future__ import annotations
 
@@ -52,7 +54,36 @@ def _parser() -> argparse.ArgumentParser:
                         "wall time, whether it finished), a snapshot .h5, or a scene TOML")
     i.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="SECTION.KEY=VALUE")
+    g = sub.add_parser("plot", help="write the figures of one run, or of several overlaid, "
+                       "as PNGs")
+    g.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="run directories")
+    g.add_argument("--what", default=",".join(PLOTS), metavar="NAMES",
+                   help=f"comma-separated figures out of {', '.join(PLOTS)} (default all; "
+                        "maps: column density of every snapshot)")
+    g.add_argument("--labels", nargs="+", metavar="LABEL",
+                   help="one name per run for the legends (default: run.name)")
+    g.add_argument("--out", help="where the PNGs go (default RUN_DIR/plots for one run; "
+                   "required for several)")
+    g.add_argument("--movie", action="store_true",
+                   help="also an MP4 of the maps, one per run (imageio-ffmpeg)")
+    g.add_argument("--width", type=float, metavar="RSUN",
+                   help="side of the maps (default: holds the BH's and the remnant's tracks)")
+    g.add_argument("--centre", default="origin", metavar="WHERE",
+                   help="centre of the maps: origin (centre of mass, default), bh, densest "
+                        "(the densest gas particle) or x,y,z in Rsun")
+    g.add_argument("--axis", default="z", choices=("x", "y", "z"),
+                   help="line of sight of the maps (default z, the orbit's axis)")
+    g.add_argument("--resolution", type=int, default=400, metavar="PIXELS",
+                   help="pixels per side of the maps (default 400)")
+    g.add_argument("--decades", type=float, default=5.0,
+                   help="orders of magnitude of column density the maps' colour scale spans "
+                        "below its maximum (default 5)")
+    g.add_argument("--fps", type=float, default=10.0, help="frames per second of the movie")
     return p
+
+
+# the figures ``hybrid plot`` writes, in order (hybrid.analysis.plots.TIME_SERIES + maps)
+PLOTS = ("energy", "n_fb", "rates", "orbit", "bound", "maps")
 
 
 def _progress_options(p) -> None:
@@ -76,6 +107,8 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.command == "resume":
         return _resume(args)
+    if args.command == "plot":
+        return _plot(args)
     if args.command == "info":
         target = Path(args.scene)
         if target.is_dir() or target.suffix in (".h5", ".hdf5"):
@@ -136,10 +169,9 @@ def _run(sim, args, out) -> int:
                          f"{Path(out) / 'snapshots' / 'crash.h5'}\n")
         return 1
     if not args.quiet:
-        d = sim.diagnostics
-        # what the run conserves: e_tot with the ledgers of what the sink took out and the
-        # feedback put in
-        e = d["e_tot"] + d["e_acc_cum"] - d["e_fb_cum"]
+        from hybrid.analysis.diagnostics import conserved_energy
+
+        e = conserved_energy(sim.diagnostics)
         e0, e1 = e[0], e[-1]
         print(f"{scene.run.name}: t = {sim.t:.6g} t_unit in {sim.state.steps} steps, "
               f"{time.perf_counter() - t0:.2f} s wall; relative change of e_tot + e_acc_cum "
@@ -195,6 +227,94 @@ def _summary(target: Path, overrides) -> int:
         return _fail(str(exc))
     print("\n".join(lines))
     return 0
+
+
+def _plot(args) -> int:
+    """``hybrid plot RUN_DIR ...``: the time-series figures, then the maps and movies."""
+    what = [w.strip() for w in args.what.split(",") if w.strip()]
+    unknown = [w for w in what if w not in PLOTS]
+    if unknown or not what:
+        return _fail(f"--what: got {args.what!r}; choose from {', '.join(PLOTS)}")
+    if args.labels is not None and len(args.labels) != len(args.run_dirs):
+        return _fail(f"--labels: {len(args.labels)} labels for {len(args.run_dirs)} runs")
+    if args.out is None and len(args.run_dirs) > 1:
+        return _fail(f"--out: give a directory for the figures of {len(args.run_dirs)} runs")
+    if args.resolution < 16:
+        return _fail(f"--resolution: got {args.resolution}; give at least 16 pixels")
+    if args.width is not None and not args.width > 0:
+        return _fail(f"--width: got {args.width:g}; give a side > 0 in Rsun")
+    if not args.decades > 0:
+        return _fail(f"--decades: got {args.decades:g}; give a number > 0")
+    if not args.fps > 0:
+        return _fail(f"--fps: got {args.fps:g}; give frames per second > 0")
+    centre = args.centre
+    if centre not in ("origin", "bh", "densest"):
+        try:
+            centre = tuple(float(x) for x in centre.split(","))
+        except ValueError:
+            centre = ()
+        if len(centre) != 3:
+            return _fail(f"--centre: got {args.centre!r}; give origin, bh, densest or x,y,z")
+    try:
+        from hybrid.analysis import plots
+        if "maps" in what:
+            import imageio_ffmpeg  # noqa: F401  (only for --movie, but fail before any work)
+            import yt
+    except ImportError as exc:
+        return _fail(f"hybrid plot needs matplotlib, yt and imageio-ffmpeg ({exc.name} is "
+                     f"missing): pip install 'hybrid[viz]'")
+    try:
+        runs = [plots.load_run(d, None if args.labels is None else args.labels[k])
+                for k, d in enumerate(args.run_dirs)]
+    except ValueError as exc:
+        return _fail(str(exc))
+    out = Path(args.out) if args.out is not None else runs[0].path / "plots"
+    if out.exists() and not out.is_dir():
+        return _fail(f"--out: {out} exists and is not a directory")
+    for name in what:
+        if name == "maps":
+            continue
+        fig = plots.TIME_SERIES[name](runs)
+        if fig is None:
+            print(f"{name}: no run has it (no accretion, no BH or no gas); not written")
+            continue
+        print(plots.save_figure(fig, out / f"{name}.png"), flush=True)
+    if "maps" in what:
+        yt.set_log_level(40)   # yt's progress lines would bury ours
+        try:
+            _maps(runs, out, args, centre)
+        except ValueError as exc:
+            return _fail(str(exc))
+    return 0
+
+
+def _maps(runs, out: Path, args, centre) -> None:
+    """Column-density maps of every snapshot of every run, on one colour scale, and movies."""
+    from hybrid.analysis import maps
+
+    per_run = []
+    for r in runs:
+        snaps = sorted((r.path / "snapshots").glob("snap_*.h5"))
+        if not snaps:
+            print(f"maps: {r.path} has no snapshots; none written for it")
+            continue
+        width = args.width or maps.default_width(r.diag, snaps[0])
+        per_run.append((r, [maps.column_density(s, width=width, resolution=args.resolution,
+                                                centre=centre, axis=args.axis,
+                                                label=r.label if len(runs) > 1 else "")
+                            for s in snaps], snaps))
+    if not per_run:
+        return
+    vmin, vmax = maps.colour_range([m for _, ms, _ in per_run for m in ms], args.decades)
+    for r, ms, snaps in per_run:
+        folder = out / "maps" / (r.label if len(runs) > 1 else "")
+        movie = None
+        if args.movie:
+            movie = out / ("maps.mp4" if len(runs) == 1 else f"maps-{r.label}.mp4")
+        maps.write_maps(ms, [folder / f"{s.stem}.png" for s in snaps], vmin, vmax,
+                        movie=movie, fps=args.fps)
+        print(f"{folder}: {len(ms)} maps, Sigma {vmin:.3g}..{vmax:.3g} g/cm^2"
+              + (f"; {movie}" if movie else ""), flush=True)
 
 
 def _info(scene) -> int:

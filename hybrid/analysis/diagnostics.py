@@ -24,7 +24,7 @@ import numpy as np
 from hybrid.analysis.bound import classify_bound, remnant_centre
 from hybrid.io.diagnostics import COLUMNS
 
-__all__ = ["diagnostics_row"]
+__all__ = ["diagnostics_row", "conserved_energy"]
 
 
 def diagnostics_row(run, points=None, stages=(), coupling=None, split=None) -> dict:
@@ -76,6 +76,18 @@ def diagnostics_row(run, points=None, stages=(), coupling=None, split=None) -> d
     row.update(e_kin=e_kin, e_pot=e_pot, e_tot=e_kin + e_pot + row["e_int"], px=p[0],
                py=p[1], pz=p[2], lz=lz)
     return row
+
+
+def conserved_energy(d: dict) -> np.ndarray:
+    """e_tot + e_acc_cum - e_fb_cum of diagnostics columns ``d``: what a run conserves, the
+    energy with the ledgers of what the sink took out and the feedback put in
+    (hybrid.state.RunState); columns a file lacks count as 0."""
+    e = np.array(d["e_tot"], dtype=np.float64)
+    if "e_acc_cum" in d:
+        e = e + d["e_acc_cum"]
+    if "e_fb_cum" in d:
+        e = e - d["e_fb_cum"]
+    return e
 
 
 def _remnant_columns(row: dict, gas, coupling, m_bh: float, x_bh, v_bh, core=None) -> None:

@@ -14,17 +14,9 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from hybrid.analysis.diagnostics import conserved_energy
+
 __all__ = ["run_summary", "snapshot_summary"]
-
-
-def _conserved(d: dict) -> np.ndarray:
-    """e_tot + e_acc_cum - e_fb_cum: the energy the run conserves (hybrid.state.RunState)."""
-    e = np.array(d["e_tot"], dtype=np.float64)
-    if "e_acc_cum" in d:
-        e = e + d["e_acc_cum"]
-    if "e_fb_cum" in d:
-        e = e - d["e_fb_cum"]
-    return e
 
 
 def run_summary(run_dir: str | Path) -> list[str]:
@@ -76,7 +68,7 @@ def run_summary(run_dir: str | Path) -> list[str]:
                      f"{d['m_acc_cum'][-1]:.4g} Msun")
     if "e_fb_cum" in d and d["e_fb_cum"][-1] != 0:
         lines.append(f"  feedback energy injected e_fb_cum = {d['e_fb_cum'][-1]:.6g} E_unit")
-    e = _conserved(d)
+    e = conserved_energy(d)
     e0 = e[0]
     rel = np.abs(e - e0) / abs(e0) if e0 else np.zeros_like(e)
     lines.append(f"  energy: e_tot {d['e_tot'][0]:.8g} -> {d['e_tot'][-1]:.8g} E_unit; "

@@ -13,6 +13,12 @@ import tempfile
 __all__ = ["atomic_path", "atomic_write_text"]
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)    # read by setting: there is no other way
+    os.umask(mask)
+    return mask
+
+
 @contextmanager
 def atomic_path(path: str | os.PathLike):
     """Yield a temporary path next to ``path``; on success flush it to disk (fsync) and
@@ -21,6 +27,8 @@ def atomic_path(path: str | os.PathLike):
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    # mkstemp makes the file private (0600); the result gets the mode any new file would
+    os.fchmod(fd, 0o666 & ~_umask())
     os.close(fd)
     try:
         yield Path(tmp)

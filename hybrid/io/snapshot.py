@@ -7,7 +7,7 @@ Layout (DESIGN.md "Snapshots"):
   (0 when not periodic), Flag_* = 0. No Omega0 / OmegaLambda / HubbleParam: with them yt
   demands cosmology and pynbody turns the snapshot cosmological.
 * ``/Units``: UnitLength_in_cm, UnitMass_in_g, UnitVelocity_in_cm_per_s, UnitTime_in_s
-  (pynbody reads these; yt does not, see :func:`yt_unit_base`).
+  (pynbody reads these; yt does not: :func:`yt_load` passes them, see there).
 * ``/Parameters``: the resolved scene, one attribute ``section:key`` per key (SWIFT style)
   and the TOML text in ``scene_toml``.
 * ``/PartType0`` gas: Coordinates, Velocities, Masses, ParticleIDs, InternalEnergy, Density,
@@ -28,7 +28,8 @@ import numpy as np
 
 from hybrid.io.atomic import atomic_path
 
-__all__ = ["write_snapshot", "read_snapshot", "yt_unit_base", "POINT_MASS_ID_OFFSET"]
+__all__ = ["write_snapshot", "read_snapshot", "yt_unit_base", "yt_load", "YT_KERNELS",
+           "POINT_MASS_ID_OFFSET"]
 
 # Point masses get IDs above every gas ID so that IDs are unique across particle types.
 POINT_MASS_ID_OFFSET = 1_000_000_000
@@ -131,3 +132,43 @@ def yt_unit_base(units) -> dict:
         "velocity": (d["UnitVelocity_in_cm_per_s"], "cm/s"),
         "specific_energy": (units.specific_energy_erg_per_g, "erg/g"),
     }
+
+
+# hybrid.kernels' names -> yt's (yt.utilities.lib.pixelization_routines); both Wendland C4
+# and M4 are the same functions of r/H on the support H
+YT_KERNELS = {"wendland_c4": "wendland4", "cubic_spline": "cubic"}
+
+
+def yt_load(path: str | os.PathLike, **kwargs):
+    """Open a snapshot in yt (gadget_hdf5 frontend) with what yt cannot take from the file:
+
+    * the units, from ``/Units`` (:func:`yt_unit_base`: yt ignores the group);
+    * the kernel, from ``/Parameters`` ``sph:kernel`` (yt assumes the cubic spline);
+    * the kernel's support: yt, like GADGET (Springel 2005, MNRAS 364, 1105, eq. 4), takes
+      SmoothingLength as the radius H where the kernel ends; ours is h with H = 2h
+      (hybrid.kernels, the StarSmasher convention), so ``("PartType0",
+      "smoothing_length")``, which yt's SPH projections and slices use, is 2 SmoothingLength.
+      Without it a projected column density comes out with each particle's mass spread over
+      a quarter of its true area.
+
+    ``kwargs`` go to ``yt.load``. Fields read from the file (``("PartType0",
+    "SmoothingLength")``, ``("gas", "density")``) keep their stored values."""
+    import yt
+
+    from hybrid.units import get_units
+
+    with h5py.File(path, "r") as f:
+        constants = f["Units"].attrs.get("ConstantSet", "iau")
+        kernel = f["Parameters"].attrs.get("sph:kernel", "wendland_c4")
+    constants = constants.decode() if isinstance(constants, bytes) else str(constants)
+    kernel = kernel.decode() if isinstance(kernel, bytes) else str(kernel)
+    kwargs.setdefault("unit_base", yt_unit_base(get_units(constants)))
+    kwargs.setdefault("kernel_name", YT_KERNELS[kernel])
+    ds = yt.load(str(path), **kwargs)
+
+    def _support(field, data):
+        return 2.0 * data["PartType0", "SmoothingLength"]
+
+    ds.add_field(("PartType0", "smoothing_length"), function=_support,
+                 sampling_type="particle", units="code_length", force_override=True)
+    return ds
