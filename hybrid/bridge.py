@@ -212,7 +212,9 @@ class Bridge:
             prox *= self.hydro.p.courant * p.proximity_factor
             d_sub = min(d_sub, p.substep_factor * float(prox.min()))
             np.minimum(d, prox, out=d)
-        k_max = int(p.subcycle_fraction * n) if (coupling is not None and p.subcycle) else 0
+        # at most n - 1 fast: one particle's limit is left to set the step (fraction 1)
+        k_max = min(int(p.subcycle_fraction * n), n - 1) if (
+            coupling is not None and p.subcycle) else 0
         d_glob = float(d.min())   # one global step
         k = 0
         if k_max > 0:

@@ -155,6 +155,8 @@ def _resume(args) -> int:
 
 def _run(sim, args, out) -> int:
     """Run ``sim`` to its run.t_end with progress lines and a summary (``run``, ``resume``)."""
+    from hybrid.scene import SceneError
+
     scene = sim.scene
     if args.progress < 0:
         return _fail(f"--progress: got {args.progress:g}; give seconds >= 0")
@@ -163,6 +165,8 @@ def _run(sim, args, out) -> int:
         sim.add_output_callback(_Progress(scene.run.name, scene.run.t_end, args.progress, t0))
     try:
         sim.run()
+    except SceneError as exc:   # found in the set-up's first pass, before anything is written
+        return _fail(str(exc))
     except FloatingPointError as exc:
         # a numerical stop (step below run.dt_floor, u < 0): not bad input, so status 1
         sys.stderr.write(f"error: {exc}; state at the stop in "

@@ -35,6 +35,7 @@ from hybrid.nbody import PointMasses
 from hybrid.pipeline import build_stages
 from hybrid.resources import check_memory
 from hybrid.scene import Scene, SceneError, resume_scene
+from hybrid.sph.density import DensityError
 from hybrid.state import RunState
 from hybrid.units import get_units
 
@@ -232,6 +233,11 @@ class Simulation:
         split = self.bridge.state
         while st.t < t_target and st.steps < stop:
             dt, dt_sub = split.dt_next, split.dt_sub_next
+            if not (math.isfinite(dt) and math.isfinite(dt_sub) and dt > 0.0):
+                # every limit gave nan, or none limits the step (no sound speed, no force):
+                # the state is not one the step can advance
+                self._crash(f"the step is not a positive number (dt = {dt!r}, substep "
+                            f"{dt_sub!r})")
             if dt_sub < self.scene.run.dt_floor:
                 self._crash(f"timestep {dt_sub:.3e} fell below run.dt_floor = "
                             f"{self.scene.run.dt_floor:g}")
@@ -388,7 +394,22 @@ class Simulation:
             self._start_resumed()
             return
         if self.state.gas is not None:
-            self._forces()
+            try:
+                self._forces()
+            except DensityError as exc:
+                # before the first step and before anything is written: the set-up's particles
+                # and neighbour number do not fit, which is bad input, not a numerical stop
+                g = self.state.gas
+                raise SceneError(
+                    "sph.n_neighbours",
+                    f"the smoothing lengths of {exc.n_pending} of {g.n} particles found no "
+                    f"solution in the set-up's density pass with sph.n_neighbours = "
+                    f"{self.scene.sph.n_neighbours if self.scene.sph else '?'}: give more "
+                    "particles (star.n_particles, initial.resolution) or another "
+                    "sph.n_neighbours" + (", or star.placement = \"equal_mass\""
+                                          if self.scene.star is not None and
+                                          self.scene.star.placement != "equal_mass" else "")
+                ) from None
         o, st = self.scene.output, self.state
         # a checkpoint at t = 0 too: a run killed before its first interval resumes without
         # building (and relaxing) its star again

@@ -36,7 +36,7 @@ import math
 import numba as nb
 import numpy as np
 
-__all__ = ["KERNEL_IDS", "kernel_w", "kernel_dwdr", "kernel_w_dwdr_dwdh", "w_unit",
+__all__ = ["KERNEL_IDS", "MIN_NEIGHBOURS", "kernel_w", "kernel_dwdr", "kernel_w_dwdr_dwdh", "w_unit",
            "dw_unit", "kernel_w_np", "force_factor", "potential_factor", "dphi_dh",
            "pair_force_factor", "pair_potential_factor"]
 
@@ -44,6 +44,13 @@ KERNEL_IDS = {"wendland_c4": 0, "cubic_spline": 1}
 
 _SIGMA_WC4 = 495.0 / (32.0 * math.pi)
 _SIGMA_M4 = 8.0 / math.pi
+
+# The fewest neighbours a kernel can be asked for: a particle's own term m W(0, h) =
+# m sigma / H^3 alone exceeds the density n m / (4 pi / 3 H^3) that n neighbours inside
+# H = 2h stand for when n <= 4 pi sigma / 3, so no h solves the density-h relation
+# (20.6 for Wendland C4, 10.7 for the cubic spline; the shipped 128 and 58 are far above).
+MIN_NEIGHBOURS = {"wendland_c4": 4.0 * math.pi / 3.0 * _SIGMA_WC4,
+                  "cubic_spline": 4.0 * math.pi / 3.0 * _SIGMA_M4}
 
 
 @nb.njit(cache=True, inline="always")

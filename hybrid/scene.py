@@ -436,6 +436,11 @@ class Scene:
             text = path.read_text()
         except OSError as exc:
             raise SceneError("scene", f"cannot read {path}: {exc.strerror}") from None
+        except UnicodeDecodeError:
+            raise SceneError("scene", f"{path} is not a text file (a TOML scene is UTF-8 "
+                             "text)") from None
+        if not text.strip():
+            raise SceneError("scene", f"{path} is empty")
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
@@ -521,6 +526,16 @@ class Scene:
                                  f"star needs at least sph.n_neighbours = "
                                  f"{self.sph.n_neighbours} particles (its kernels must find "
                                  "their neighbours)")
+        if self.sph is not None and self.sph.h_law == "neighbours":
+            from hybrid.kernels import MIN_NEIGHBOURS
+
+            n_min = MIN_NEIGHBOURS[self.sph.kernel]
+            if self.sph.n_neighbours <= n_min:
+                raise SceneError("sph.n_neighbours", f"got {self.sph.n_neighbours}: with the "
+                                 f"{self.sph.kernel} kernel a particle's own share of its "
+                                 f"density exceeds what {self.sph.n_neighbours} neighbours "
+                                 f"stand for at any h; give more than {n_min:.1f} (the "
+                                 "kernel's usual: Wendland C4 ~100+, cubic spline ~58)")
         if self.sph is not None and self.sph.hfloor >= self.sph.hceiling:
             raise SceneError("sph.hfloor", f"got {self.sph.hfloor!r}: must be < sph.hceiling "
                              f"= {self.sph.hceiling:g} Rsun")
@@ -557,6 +572,13 @@ class Scene:
                                  f"got {a!r}: must be >= orbit.periastron = {q:g} Rsun "
                                  "(bound) or < 0 (hyperbolic)")
             e = 1.0 - q / a
+            if a > 0.0 and not e < 1.0:
+                # q / a below the double's resolution: the ellipse rounds to a radial line,
+                # whose state (r = p / (1 + e cos f), p = 0) cannot be placed
+                raise SceneError("orbit.periastron",
+                                 f"got {q!r}: with orbit.semimajor_axis = {a:g} the orbit's "
+                                 "eccentricity rounds to 1 (q / a < 1e-16); give a "
+                                 "periastron above ~1e-12 of the semimajor axis")
         else:
             e = o.eccentricity
         if o.separation < q:

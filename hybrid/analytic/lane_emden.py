@@ -13,7 +13,10 @@ from functools import lru_cache
 import numpy as np
 from scipy.integrate import solve_ivp
 
-__all__ = ["lane_emden"]
+__all__ = ["lane_emden", "XI_MAX"]
+
+# the integration's end: a polytrope whose surface lies beyond is refused
+XI_MAX = 1e4
 
 
 @lru_cache(maxsize=32)
@@ -32,8 +35,12 @@ def _solve(n: float, n_points: int):
 
     surface.terminal = True
     surface.direction = -1
-    sol = solve_ivp(rhs, (xi0, 50.0), y0, events=surface, dense_output=True, rtol=1e-11,
+    # xi_1 grows without bound as n -> 5 (31.8 at n = 4.5, ~170 at 4.9)
+    sol = solve_ivp(rhs, (xi0, XI_MAX), y0, events=surface, dense_output=True, rtol=1e-11,
                     atol=1e-13, method="DOP853")
+    if not len(sol.t_events[0]):
+        raise ValueError(f"polytropic index n = {n!r}: the Lane-Emden solution reaches no "
+                         f"surface within xi = {XI_MAX:g} (the radius is infinite at n = 5)")
     xi1 = float(sol.t_events[0][0])
     xi = np.concatenate([[0.0], np.geomspace(xi0, xi1, n_points - 1)])
     th, dth = sol.sol(np.clip(xi, xi0, xi1))

@@ -37,7 +37,18 @@ from hybrid.tree.kdtree import build_tree
 from hybrid.tree.neighbours import (CHUNK_LEAVES, gather, leaf_nodes, periodic_delta,
                                     point_node_dist2)
 
-__all__ = ["compute_density", "h_from_density", "point_mass_zeta", "h_log_slope", "H_LAWS"]
+__all__ = ["compute_density", "h_from_density", "point_mass_zeta", "h_log_slope", "H_LAWS",
+           "DensityError"]
+
+
+class DensityError(RuntimeError):
+    """The smoothing lengths of ``n_pending`` particles found no solution of the density-h
+    relation (sph.h_law) within the search's rounds."""
+
+    def __init__(self, n_pending: int):
+        self.n_pending = n_pending
+        super().__init__(f"density: smoothing lengths did not converge ({n_pending} "
+                         "particles)")
 
 #: sph.h_law: the neighbour law clamped to [hfloor, hceiling], or thesis eq. 3.1
 H_LAWS = ("neighbours", "limited")
@@ -410,5 +421,4 @@ def compute_density(pos, mass, h, *, kid, n_ngb, hfloor=0.0, hceiling=math.inf, 
             return rho, omega, divv, curlv, tree
         # grow the reach only where needed; finished particles are not revisited
         search = np.where(pending, search * 1.6, search)
-    raise RuntimeError("density: smoothing lengths did not converge "
-                       f"({int(pending.sum())} particles)")
+    raise DensityError(int(pending.sum()))

@@ -103,7 +103,12 @@ def _asdict(section):
 def place_star(scene, units):
     """(gas, profile, adiabat) of the unrelaxed star centred at rest at the origin."""
     st = scene.star
-    profile = load_profile(st, scene.profile_path(), units)
+    try:
+        profile = load_profile(st, scene.profile_path(), units)
+    except ValueError as exc:
+        if scene.profile_path() is not None:
+            raise                       # ProfileError: the CLI names star.profile
+        raise SceneError("star.polytrope_n", str(exc)) from None
     for key, want, got in (("star.mass", st.mass, profile.mass),
                            ("star.radius", st.radius, profile.radius)):
         if abs(got / want - 1) > 0.01:

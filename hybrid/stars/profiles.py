@@ -152,7 +152,7 @@ def read_mesa(path, units) -> Profile:
 def _is_mesa(path: Path) -> bool:
     try:
         first = path.read_text().splitlines()[0].split()
-    except (OSError, IndexError):
+    except (OSError, IndexError, UnicodeDecodeError):   # read_twin says what is wrong
         return False
     try:
         [float(x) for x in first]
