@@ -265,8 +265,10 @@ class AccretionParams:
                             lo=0.0, lo_open=True)
     alpha_edd: float = _p(1.0, "Eddington scaling alpha_E (thesis eq. 2.14b; 100: "
                           "super-Eddington)", lo=0.0, lo_open=True)
-    eps_r: float = _p(0.1, "radiative efficiency eps_r (eqs. 2.14b, 2.16)", lo=0.0,
-                      lo_open=True, hi=1.0)
+    # from 1e-6: below, L_Edd / (eps_r c^2) overflows toward a rate that means nothing
+    # (ADAFs reach ~1e-3; 1e-300 divided by zero in eq. 2.14b, 2026-12-17)
+    eps_r: float = _p(0.1, "radiative efficiency eps_r (eqs. 2.14b, 2.16)", lo=1e-6,
+                      hi=1.0)
     eps_f: float = _p(0.05, "feedback coupling efficiency eps_f (eq. 2.16)", lo=0.0, hi=1.0)
     r_fb: float = _p(4.0, "feedback radius of the S, S_thesis and T models", lo=0.0,
                      lo_open=True, unit="Rsun")
@@ -318,6 +320,8 @@ SECTIONS: dict[str, type] = {
     "accretion": AccretionParams,
     "output": OutputParams,
 }
+# The most outputs of one kind a run may ask for (run.t_end / output.*_dt).
+MAX_OUTPUTS = 1e7
 # Sections that are always present (defaults when absent from the TOML).
 ALWAYS = ("run", "units", "initial", "timestep", "output")
 # Keys that have moved: a scene that still uses the old name is told the new one.
@@ -497,6 +501,12 @@ class Scene:
     # -- validation -----------------------------------------------------------------------
     def validate(self) -> "Scene":
         """Cross-section checks that single keys cannot express. Returns self."""
+        for name in ("diagnostics_dt", "snapshot_dt", "checkpoint_dt"):
+            dt = getattr(self.output, name)
+            if self.run.t_end / dt > MAX_OUTPUTS:
+                raise SceneError(f"output.{name}", f"got {dt:g}: {self.run.t_end / dt:.3g} "
+                                 f"outputs to run.t_end = {self.run.t_end:g} (at most "
+                                 f"{MAX_OUTPUTS:.0e}: a run that would do nothing but write)")
         kind = self.initial.kind
         ik = self.initial_kind
         if kind == "encounter":

@@ -74,6 +74,10 @@ EDGES = [
     ("star.toml", ["sph.kernel='cubic_spline'", "sph.n_neighbours=10"], "sph.n_neighbours"),
     # 300 particles with masses ~ rho and 128 neighbours: the set-up's density pass fails
     ("star.toml", ["star.placement='uniform_number'"], "sph.n_neighbours"),
+    # every output interval down to 1e-300 ran forever writing
+    ("orbit.toml", ["output.snapshot_dt=1e-300"], "output.snapshot_dt"),
+    ("orbit.toml", ["output.diagnostics_dt=1e-12"], "output.diagnostics_dt"),
+    ("orbit.toml", ["output.checkpoint_dt=1e-300"], "output.checkpoint_dt"),
 ]
 
 
