@@ -241,6 +241,9 @@ def _plot(args) -> int:
         return _fail(f"--what: got {args.what!r}; choose from {', '.join(PLOTS)}")
     if args.labels is not None and len(args.labels) != len(args.run_dirs):
         return _fail(f"--labels: {len(args.labels)} labels for {len(args.run_dirs)} runs")
+    if args.labels is not None and len(set(args.labels)) != len(args.labels):
+        return _fail(f"--labels: got {' '.join(args.labels)}; each run needs its own (they "
+                     "name its maps' folder)")
     if args.out is None and len(args.run_dirs) > 1:
         return _fail(f"--out: give a directory for the figures of {len(args.run_dirs)} runs")
     if args.resolution < 16:
@@ -260,10 +263,13 @@ def _plot(args) -> int:
         if len(centre) != 3:
             return _fail(f"--centre: got {args.centre!r}; give origin, bh, densest or x,y,z")
     try:
+        import matplotlib  # noqa: F401  (hybrid.analysis.plots imports it where it draws)
+
         from hybrid.analysis import plots
         if "maps" in what:
-            import imageio_ffmpeg  # noqa: F401  (only for --movie, but fail before any work)
             import yt
+        if args.movie:
+            import imageio_ffmpeg  # noqa: F401  (fail before any work, not at the movie)
     except ImportError as exc:
         return _fail(f"hybrid plot needs matplotlib, yt and imageio-ffmpeg ({exc.name} is "
                      f"missing): pip install 'hybrid[viz]'")

@@ -100,6 +100,11 @@ def test_plot_refuses_what_is_not_a_run(coupled_run, tmp_path, capsys):
     assert "not a run directory" in capsys.readouterr().err
     assert main(["plot", str(coupled_run), str(coupled_run)]) == 2     # two runs, no --out
     assert capsys.readouterr().err.startswith("error: --out")
+    # two runs under one label would write their maps into one folder
+    assert main(["plot", str(coupled_run), str(coupled_run), "--labels", "a", "a", "--out",
+                 str(tmp_path / "p")]) == 2
+    assert capsys.readouterr().err.startswith("error: --labels")
+    assert not (tmp_path / "p").exists()
     assert not (coupled_run / "plots").exists()
 
 
