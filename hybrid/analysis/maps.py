@@ -63,7 +63,7 @@ def column_density(path: str | Path, *, width: float, resolution: int = 400,
     is one) or a point (x, y, z) in Rsun; projected along ``axis`` ("x", "y" or "z")."""
     from yt.utilities.lib.pixelization_routines import pixelize_sph_kernel_projection
 
-    from hybrid.io.snapshot import YT_KERNELS
+    from hybrid.io.snapshot import YT_KERNELS, attr_str
     from hybrid.units import get_units
 
     if axis not in AXES:
@@ -79,8 +79,8 @@ def column_density(path: str | Path, *, width: float, resolution: int = 400,
                                               "Density"))
         bh = f["PartType5/Coordinates"][()] if "PartType5" in f else np.zeros((0, 3))
         others = f["PartType4/Coordinates"][()] if "PartType4" in f else np.zeros((0, 3))
-        kernel = _attr(f["Parameters"].attrs, "sph:kernel", "wendland_c4")
-        units = get_units(_attr(f["Units"].attrs, "ConstantSet", "iau"))
+        kernel = attr_str(f["Parameters"].attrs, "sph:kernel", "wendland_c4")
+        units = get_units(attr_str(f["Units"].attrs, "ConstantSet", "iau"))
     if isinstance(centre, str):
         if centre == "origin":
             c = np.zeros(3)
@@ -114,11 +114,6 @@ def column_density(path: str | Path, *, width: float, resolution: int = 400,
     return ColumnDensityMap(t=t, sigma_g_per_cm2=sigma, extent=extent,
                             axes=(names[ih], names[iv]), bh=bh[:, [ih, iv]],
                             others=others[:, [ih, iv]], label=label)
-
-
-def _attr(attrs, key: str, default: str) -> str:
-    v = attrs.get(key, default)
-    return v.decode() if isinstance(v, bytes) else str(v)
 
 
 def default_width(diag: dict | None, snapshot: str | Path) -> float:

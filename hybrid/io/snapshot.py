@@ -28,7 +28,7 @@ import numpy as np
 
 from hybrid.io.atomic import atomic_path
 
-__all__ = ["write_snapshot", "read_snapshot", "yt_unit_base", "yt_load", "YT_KERNELS",
+__all__ = ["write_snapshot", "read_snapshot", "yt_unit_base", "yt_load", "YT_KERNELS", "attr_str",
            "POINT_MASS_ID_OFFSET"]
 
 # Point masses get IDs above every gas ID so that IDs are unique across particle types.
@@ -134,6 +134,12 @@ def yt_unit_base(units) -> dict:
     }
 
 
+def attr_str(attrs, key: str, default: str) -> str:
+    """A string attribute of a snapshot (h5py gives str or bytes, by how it was written)."""
+    v = attrs.get(key, default)
+    return v.decode() if isinstance(v, bytes) else str(v)
+
+
 # hybrid.kernels' names -> yt's (yt.utilities.lib.pixelization_routines); both Wendland C4
 # and M4 are the same functions of r/H on the support H
 YT_KERNELS = {"wendland_c4": "wendland4", "cubic_spline": "cubic"}
@@ -158,10 +164,8 @@ def yt_load(path: str | os.PathLike, **kwargs):
     from hybrid.units import get_units
 
     with h5py.File(path, "r") as f:
-        constants = f["Units"].attrs.get("ConstantSet", "iau")
-        kernel = f["Parameters"].attrs.get("sph:kernel", "wendland_c4")
-    constants = constants.decode() if isinstance(constants, bytes) else str(constants)
-    kernel = kernel.decode() if isinstance(kernel, bytes) else str(kernel)
+        constants = attr_str(f["Units"].attrs, "ConstantSet", "iau")
+        kernel = attr_str(f["Parameters"].attrs, "sph:kernel", "wendland_c4")
     kwargs.setdefault("unit_base", yt_unit_base(get_units(constants)))
     kwargs.setdefault("kernel_name", YT_KERNELS[kernel])
     ds = yt.load(str(path), **kwargs)
