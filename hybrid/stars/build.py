@@ -82,7 +82,8 @@ def _key(scene, profile) -> str:
     parts = {
         "profile": profile.digest(), "mass": st.mass, "radius": st.radius,
         "n": st.n_particles, "placement": st.placement,
-        "sph": _asdict(scene.sph or SPHParams()),
+        # sph.courant is the run's: the relaxation steps by star.relax_courant
+        "sph": {k: v for k, v in _asdict(scene.sph or SPHParams()).items() if k != "courant"},
         "core": [st.core_mass, st.core_softening],
         "eos": _asdict(scene.eos or EOSParams()),
         "gravity": _asdict(scene.gravity or GravityParams()),

@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import replace
 
 import numpy as np
 
 from hybrid.gravity.point_mass import point_mass_forces
 from hybrid.gravity.self_gravity import SelfGravity
-from hybrid.scene import GravityParams
+from hybrid.scene import GravityParams, SPHParams
 from hybrid.sph.hydro import Hydro
 from hybrid.units import get_units
 
@@ -30,7 +31,10 @@ def relax(scene, gas, adiabat, *, log=None):
     ekin_over_epot, converged, wall_s."""
     st = scene.star
     units = get_units(scene.units.constants)
-    hydro = Hydro(scene.sph, scene.eos, units, self_gravity=True)
+    # the steps' Courant factor is star.relax_courant, not the run's sph.courant: the
+    # relaxed star (and the cache key, hybrid.stars.build) does not depend on the latter
+    sph = replace(scene.sph or SPHParams(), courant=st.relax_courant)
+    hydro = Hydro(sph, scene.eos, units, self_gravity=True)
     gravity = SelfGravity(scene.gravity or GravityParams(), hydro.kid, hydro)
     t_dyn = math.sqrt(st.radius**3 / st.mass)
     tau = st.relax_damping_tdyn * t_dyn
@@ -51,9 +55,8 @@ def relax(scene, gas, adiabat, *, log=None):
 
     forces()
     t, steps, ratio = 0.0, 0, math.inf
-    c_ratio = st.relax_courant / hydro.p.courant
     while t < t_max:
-        dt = c_ratio * hydro.timestep(gas)
+        dt = hydro.timestep(gas)
         if dt < scene.run.dt_floor:
             raise FloatingPointError(f"relaxation: timestep {dt:.3e} below run.dt_floor")
         # tree order (neighbour walks read memory in sequence); the adiabat follows

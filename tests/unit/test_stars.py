@@ -179,3 +179,26 @@ def test_uniform_number_placement_weights_masses_by_density():
     np.testing.assert_allclose(np.sort(r)[[1499, 2699]] / 3.821,
                                np.sort(np.linalg.norm(hcp_ball(3000), axis=1))[[1499, 2699]],
                                rtol=1e-12)
+
+
+def test_relaxed_star_does_not_depend_on_the_runs_courant(scenes_dir):
+    """The relaxation steps by star.relax_courant alone: stars relaxed under different
+    sph.courant are the same to the bit and share one cache entry, while the keys that
+    shape the relaxed star (gravity.theta, star.relax_courant) still part them."""
+    import hybrid.stars.build as build
+    from hybrid.scene import Scene
+    from hybrid.units import get_units
+
+    base = ["star.n_particles=200", "star.relax_time_tdyn=1"]
+    a = Scene.from_toml(scenes_dir / "star.toml", base + ["sph.courant=0.3"])
+    b = Scene.from_toml(scenes_dir / "star.toml", base + ["sph.courant=0.07"])
+    prof = polytrope_profile(3.0, 8.0, 3.821)
+    assert build._key(a, prof) == build._key(b, prof)
+    for other in ("gravity.theta=0.3", "star.relax_courant=0.3"):
+        assert build._key(a.with_overrides([other]), prof) != build._key(a, prof), other
+    units = get_units(a.units.constants)
+    ga, _, ia = build.build_star(a, units, use_cache=False, log=None)
+    gb, _, ib = build.build_star(b, units, use_cache=False, log=None)
+    assert ia["steps"] == ib["steps"] > 10
+    for k in build.CACHED:
+        assert getattr(ga, k).tobytes() == getattr(gb, k).tobytes(), k
