@@ -9,13 +9,16 @@ Public API::
     sim.run()
     sim.diagnostics["sep_core"]
     hybrid.build_stages(scene)              # the physics a scene runs, in step order
+    rows = hybrid.sweep("data/scenes/orbit.toml", {"orbit.periastron": [2, 3, 3.9, 5],
+                        "bh.mass": "5:50:4"}, out="runs/sweep")   # hybrid.sweep module
 """
 from hybrid.scene import Scene, SceneError, load_scene
 from hybrid.driver import Simulation, run
 from hybrid.io.snapshot import read_snapshot as load_snapshot
 from hybrid.pipeline import build_stages
 from hybrid.units import get_units
+from hybrid.sweep import sweep   # the function; the module's other names: from hybrid.sweep
 
 __version__ = "0.1.0"
 __all__ = ["Scene", "SceneError", "Simulation", "run", "build_stages", "load_scene",
-           "load_snapshot", "get_units", "__version__"]
+           "load_snapshot", "get_units", "sweep", "__version__"]

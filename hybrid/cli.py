@@ -54,6 +54,28 @@ def _parser() -> argparse.ArgumentParser:
                         "wall time, whether it finished), a snapshot .h5, or a scene TOML")
     i.add_argument("--set", dest="overrides", action="append", default=[],
                    metavar="SECTION.KEY=VALUE")
+    w = sub.add_parser("sweep", help="run a scene over a grid of parameters (every member a "
+                       "run directory under OUT/runs, one row each in OUT/results.csv)")
+    w.add_argument("scene", help="scene TOML file")
+    w.add_argument("--grid", action="append", required=True, metavar="SECTION.KEY=VALUES",
+                   help="an axis (repeatable): a list v1,v2,..., a range a:b:n (n values, "
+                        "ends included) or a:b:nlog (log-spaced)")
+    w.add_argument("--out", required=True, help="the sweep's directory (a rerun resumes it)")
+    w.add_argument("--zip", action="store_true",
+                   help="pair the axes (all of one length) instead of their product")
+    w.add_argument("--set", dest="overrides", action="append", default=[],
+                   metavar="SECTION.KEY=VALUE", help="override a key of every member")
+    w.add_argument("--executor", default="processes", choices=("processes", "dask"),
+                   help="local processes (default) or dask.distributed")
+    w.add_argument("--workers", type=int, metavar="N",
+                   help="members run at once (default: the cores, at most the members)")
+    w.add_argument("--scheduler", metavar="ADDRESS",
+                   help="with --executor dask: a running cluster's scheduler (e.g. one of "
+                        "dask-jobqueue) instead of a local one")
+    w.add_argument("--skip-invalid", action="store_true",
+                   help="record members whose scene does not validate as invalid and run "
+                        "the others (default: refuse the sweep, nothing written)")
+    w.add_argument("--quiet", action="store_true", help="no progress lines")
     g = sub.add_parser("plot", help="write the figures of one run, or of several overlaid, "
                        "as PNGs")
     g.add_argument("run_dirs", nargs="+", metavar="RUN_DIR", help="run directories")
@@ -109,6 +131,8 @@ def main(argv: list[str] | None = None) -> int:
         return _resume(args)
     if args.command == "plot":
         return _plot(args)
+    if args.command == "sweep":
+        return _sweep(args)
     if args.command == "info":
         target = Path(args.scene)
         if target.is_dir() or target.suffix in (".h5", ".hdf5"):
@@ -133,6 +157,27 @@ def main(argv: list[str] | None = None) -> int:
     except ProfileError as exc:   # read when the star is built, before anything is written
         return _fail(f"star.profile: {exc}")
     return _run(sim, args, args.out)
+
+
+def _sweep(args) -> int:
+    """``hybrid sweep SCENE --grid ... --out DIR`` (hybrid.sweep): exit 0 when every member
+    finished, 1 when one failed or is incomplete, 2 for a sweep that cannot start."""
+    from hybrid.sweep import SweepError, sweep
+
+    try:
+        rows = sweep(args.scene, args.grid, args.out, zip=args.zip, overrides=args.overrides,
+                     executor=args.executor, workers=args.workers, scheduler=args.scheduler,
+                     skip_invalid=args.skip_invalid,
+                     progress=None if args.quiet else lambda s: print(s, flush=True))
+    except SweepError as exc:
+        return _fail(str(exc))
+    except KeyboardInterrupt:
+        return 130
+    bad = [r for r in rows if r["status"] != "ok"]
+    if not args.quiet:
+        print(f"sweep: {len(rows) - len(bad)} of {len(rows)} members ok; "
+              f"{Path(args.out) / 'results.csv'}", flush=True)
+    return 1 if bad else 0
 
 
 def _resume(args) -> int:
