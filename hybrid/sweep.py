@@ -56,7 +56,7 @@ __all__ = ["sweep", "SweepError", "parse_axis", "plan_members", "member_metrics"
 
 #: the outcome of each member in results.csv (after name, the parameters, status and error)
 METRICS = ("wall_s", "t_reached", "steps", "t_peri_first", "sep_min_first", "beta",
-           "mdot_bh_peak", "mdot_bh_mean", "e_fb_cum", "m_bound_bh", "m_bound_star",
+           "mdot_bh_peak", "mdot_bh_mean", "edot_fb_peak", "e_fb_cum", "m_bound_bh", "m_bound_star",
            "m_unbound", "energy_error")
 RESULT_COLUMNS = ("name", "status", "error") + METRICS
 STATUSES = ("ok", "failed", "incomplete", "invalid")
@@ -291,8 +291,8 @@ def member_metrics(run_dir: str | Path) -> dict:
     """The outcome of the run in ``run_dir``, from its files (METRICS; nan where the run
     has none): t_reached and steps; the first periastron (t_peri_first, sep_min_first: the
     first minimum of sep_core, refined between the diagnostics rows by a parabola); beta =
-    r_t / q (Hills 1975: r_t = R* (M_BH / M*)^(1/3)); mdot_bh peak and time mean; at the
-    end e_fb_cum and the bound-mass split; energy_error = max |E / E(0) - 1| of
+    r_t / q (Hills 1975: r_t = R* (M_BH / M*)^(1/3)); mdot_bh peak and time mean, edot_fb's
+    peak; at the end e_fb_cum and the bound-mass split; energy_error = max |E / E(0) - 1| of
     E = e_tot + e_acc_cum - e_fb_cum; wall_s from the checkpoint."""
     import h5py
 
@@ -332,6 +332,8 @@ def member_metrics(run_dir: str | Path) -> dict:
         # the time mean by the trapezoid rule (rows are not evenly spaced at the end)
         area = float(np.sum(0.5 * (mdot[1:] + mdot[:-1]) * np.diff(t)))
         out["mdot_bh_mean"] = area / span if span > 0 else float(mdot[0])
+    if "edot_fb" in d:
+        out["edot_fb_peak"] = float(d["edot_fb"].max())
     for k in ("e_fb_cum", "m_bound_bh", "m_bound_star", "m_unbound"):
         if k in d:
             out[k] = float(d[k][-1])
@@ -510,7 +512,8 @@ def sweep(scene: str | os.PathLike, grid, out: str | os.PathLike, *, zip: bool =
         raise SweepError(f"{len(invalid)} of {len(valid) + len(invalid)} members do not "
                          "validate (nothing was written; skip_invalid / --skip-invalid runs "
                          "the others): " + "; ".join(lines))
-    out = Path(out)
+    # absolute: a worker of a batch cluster runs its member where its own working folder is
+    out = Path(out).resolve()
     keys = [k for k, _ in axes]
     definition = {"scene": str(Path(scene).resolve()), "axes": axes, "zip": bool(zip),
                   "overrides": list(overrides)}
