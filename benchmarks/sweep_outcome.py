@@ -42,7 +42,7 @@ def figures(rows, images: Path, n: int, t_end: float) -> list[str]:
 
     images.mkdir(parents=True, exist_ok=True)
     ok = [r for r in rows if r["status"] == "ok"]
-    fig = Figure(figsize=(6.4, 4.4))
+    fig = Figure(figsize=(6.4, 4.4), layout="constrained")
     ax = fig.add_subplot()
     for m_bh, marker in zip(BH_MASSES, "os^Dv"):
         sel = [r for r in ok if float(r["bh.mass"]) == m_bh]
@@ -58,7 +58,7 @@ def figures(rows, images: Path, n: int, t_end: float) -> list[str]:
     names = ["sweep-outcome-stripped.png"]
     save_figure(fig, images / names[0])
 
-    fig = Figure(figsize=(12, 3.8))
+    fig = Figure(figsize=(12, 3.8), layout="constrained")
     for k, (key, label) in enumerate((("m_bound_bh", "bound to the BH [Msun]"),
                                       ("m_unbound", "unbound [Msun]"),
                                       ("m_bound_star", "left in the star [Msun]"))):
@@ -75,7 +75,8 @@ def figures(rows, images: Path, n: int, t_end: float) -> list[str]:
                             color="w" if z[i, j] < 0.6 * M_STAR else "k")
         ax.set_xticks(range(len(PERIASTRA)), [f"{q:g}" for q in PERIASTRA])
         ax.set_yticks(range(len(BH_MASSES)), [f"{m:g}" for m in BH_MASSES])
-        ax.set(xlabel="periastron q [Rsun]", ylabel="M_BH [Msun]", title=label)
+        ax.set(xlabel="periastron q [Rsun]", ylabel="M_BH [Msun]" if k == 0 else "",
+               title=label)
     fig.colorbar(im, ax=fig.axes, shrink=0.9, label="Msun")
     names.append("sweep-outcome-maps.png")
     save_figure(fig, images / names[1])
