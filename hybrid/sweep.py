@@ -220,8 +220,8 @@ def member_state(run_dir: Path, scene) -> str:
             d = read_diagnostics(diag)
         except ValueError:
             d = None
-        if d is not None and d["t"].size and d["t"][-1] >= scene.run.t_end * (1 - 1e-12) \
-                and not (run_dir / "snapshots" / "crash.h5").exists():
+        # a run that stopped early (a crash) has no row at t_end
+        if d is not None and d["t"].size and d["t"][-1] >= scene.run.t_end * (1 - 1e-12):
             return "ok"
     if (run_dir / "checkpoint.h5").is_file():
         return "incomplete"
