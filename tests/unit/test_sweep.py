@@ -138,27 +138,41 @@ def test_failed_member_is_recorded_and_alone_rerun(tmp_path):
     _same([again[0]], [rows[0]])
 
 
-def test_killed_sweep_completes_on_rerun_without_redoing_members(tmp_path):
-    """`hybrid sweep` SIGKILLed (with its workers) once a member has finished: the rerun
-    finishes the rest and leaves the finished members' files as they were."""
-    out = tmp_path / "sweep"
-    cmd = [sys.executable, "-m", "hybrid.cli", "sweep", str(ORBIT), "--grid",
-           "orbit.periastron=2:5:4", "--out", str(out), "--workers", "1",
-           "--set", "run.t_end=40", "--set", "output.diagnostics_dt=0.01",
-           "--set", "output.checkpoint_dt=5", "--set", "output.snapshot_dt=1000"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+def _stop_after_next_finish(cmd, out, sig, n_before):
+    """Start the sweep ``cmd``, send ``sig`` to its process group once more than
+    ``n_before`` members are ok; (return code, stdout, the rows then ok)."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
     deadline = time.time() + 120
     done = []
     while time.time() < deadline and proc.poll() is None:
         if (out / "results.csv").exists():
             done = [r for r in read_results(out / "results.csv") if r["status"] == "ok"]
-            if done:
+            if len(done) > n_before:
                 break
-        time.sleep(0.2)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
-    assert done and len(done) < 4, "the kill did not land mid-sweep"
+        time.sleep(0.1)
+    os.killpg(proc.pid, sig)
+    stdout, _ = proc.communicate(timeout=60)
+    return proc.returncode, stdout, done
+
+
+def test_interrupted_and_killed_sweep_completes_without_redoing_members(tmp_path):
+    """`hybrid sweep` stopped by Ctrl-C (SIGINT to its process group, as a terminal sends
+    it) once a member has finished: status 130, the unfinished members recorded as
+    interrupted; then SIGKILLed (with its workers) after the next one; the third run
+    finishes the rest and leaves the finished members' files as they were."""
+    out = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "hybrid.cli", "sweep", str(ORBIT), "--grid",
+           "orbit.periastron=2:5:4", "--out", str(out), "--workers", "1",
+           "--set", "run.t_end=40", "--set", "output.diagnostics_dt=0.01",
+           "--set", "output.checkpoint_dt=5", "--set", "output.snapshot_dt=1000"]
+    rc, stdout, done = _stop_after_next_finish(cmd, out, signal.SIGINT, 0)
+    assert rc == 130 and "interrupted" in stdout, stdout
+    rows = read_results(out / "results.csv")
+    assert 1 <= len(done) < 4, "the interrupt did not land mid-sweep"
+    assert all(r["error"] == "interrupted" for r in rows if r["status"] != "ok")
+    rc, _, done = _stop_after_next_finish(cmd, out, signal.SIGKILL, len(done))
+    assert rc == -signal.SIGKILL and len(done) < 4, "the kill did not land mid-sweep"
     stamps = {r["name"]: (out / "runs" / r["name"] / "diagnostics.csv").stat().st_mtime_ns
               for r in done}
     r = subprocess.run(cmd, capture_output=True, text=True)
