@@ -181,7 +181,8 @@ def grid_members(axes: Sequence[tuple[str, list[str]]], zip_axes: bool = False) 
 
 
 def plan_members(scene_path, axes, zip_axes: bool = False, overrides: Sequence[str] = ()):
-    """(members with their validated scenes, invalid members with their errors). Each
+    """(members with their validated scenes, invalid members with their errors, the
+    scenes' notices, e.g. a profile fallback, each once). Each
     member is the scene file with ``overrides`` and then its own values, validated as a
     whole (the file alone may not be a valid scene: its separation inside a periastron
     that every member sets, say). A key that does not exist is the sweep's error."""
@@ -202,9 +203,7 @@ def plan_members(scene_path, axes, zip_axes: bool = False, overrides: Sequence[s
             if exc.key == "scene" or "unknown" in str(exc):
                 raise SweepError(str(exc)) from None     # no member could be valid
             invalid.append((m, str(exc)))
-    for line in sorted(notices):
-        warnings.warn(line, UserWarning, stacklevel=2)
-    return valid, invalid
+    return valid, invalid, sorted(notices)
 
 
 # ------------------------------------------------------------------------------------------
@@ -506,7 +505,7 @@ def sweep(scene: str | os.PathLike, grid, out: str | os.PathLike, *, zip: bool =
     if scheduler and executor != "dask":
         raise SweepError("--scheduler: only with --executor dask")
     axes = _axes(grid)
-    valid, invalid = plan_members(scene, axes, zip, overrides)
+    valid, invalid, notices = plan_members(scene, axes, zip, overrides)
     if invalid and not skip_invalid:
         lines = [f"{m.name}: {err}" for m, err in invalid]
         raise SweepError(f"{len(invalid)} of {len(valid) + len(invalid)} members do not "
@@ -547,6 +546,8 @@ def sweep(scene: str | os.PathLike, grid, out: str | os.PathLike, *, zip: bool =
     results = out / "results.csv"
     _write_results(results, keys, [rows[n] for n in order])
     say = progress or (lambda s: None)
+    for line in notices:
+        say(f"note: {line}")
     n_done = len(valid) - len(todo)
     if invalid:
         say(f"sweep: {len(invalid)} invalid members recorded, not run")
