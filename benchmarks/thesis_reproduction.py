@@ -105,8 +105,13 @@ def late_slopes(runs: dict, stretch=LATE) -> list[dict]:
         e = r.diag["e_tot"] + r.diag.get("e_acc_cum", 0.0)
         slope = float(np.polyfit(t[sel], e[sel], 1)[0])
         e_fb = float(np.mean(r.diag["edot_fb"][sel]))
+        # what reached the gas: S and T deposit nothing while their set is empty (a kernel
+        # reaching the BH from beyond R_fb), so this can be below Edot_fb
+        e_dep = float(np.mean(r.diag["edot_fb_deposited"][sel]))
         rows.append(dict(name=name, t0=lo, t1=hi, slope=slope, edot_fb=e_fb,
+                         edot_dep=e_dep,
                          ratio=slope / e_fb if e_fb else float("nan"),
+                         ratio_dep=slope / e_dep if e_dep else float("nan"),
                          e_abs=abs(float(r.diag["e_tot"][0]))))
     return rows
 
@@ -167,13 +172,15 @@ def report(a, methods) -> str:
             lines += ["**Table 4.1** (alpha_E = 100; slope of E = e_tot + e_acc_cum by least squares over "
                       "the stretch, E_unit per t_unit; the thesis's in brackets)", "",
                       "| member | stretch t | slope of E | mean Edot_fb | slope / Edot_fb "
-                      "| slope / abs(E0) |", "|---|---|---|---|---|---|"]
+                      "| mean Edot_fb deposited | slope / deposited | slope / abs(E0) |",
+                      "|---|---|---|---|---|---|---|---|"]
             for row in rows:
                 model = row["name"].split("-")[0]
                 ref = f" [{THESIS_TABLE[model]:.4g}]" if model in THESIS_TABLE else ""
                 lines.append(f"| {row['name']} | {row['t0']:g}-{row['t1']:g} | "
                              f"{row['slope']:.4g}{ref} | {row['edot_fb']:.4g} "
                              f"[{THESIS_TABLE['edot_fb']:.4g}] | {row['ratio']:.4f} | "
+                             f"{row['edot_dep']:.4g} | {row['ratio_dep']:.4f} | "
                              f"{row['slope'] / row['e_abs']:.3g} |")
             lines.append("")
         else:
