@@ -161,7 +161,7 @@ def report(a, methods) -> str:
         for tag, what, fn, rs in figs:
             fig = fn(rs) if rs else None
             if fig is None:
-                lines.append(f"- {what}: no member for it yet")
+                lines += [f"- {what}: no member for it yet", ""]
                 continue
             path = plots.save_figure(fig, figdir / f"{method}-{tag}.png")
             rel = path.relative_to(Path(a.doc).parent)
@@ -178,8 +178,9 @@ def report(a, methods) -> str:
                 model = row["name"].split("-")[0]
                 ref = f" [{THESIS_TABLE[model]:.4g}]" if model in THESIS_TABLE else ""
                 lines.append(f"| {row['name']} | {row['t0']:g}-{row['t1']:g} | "
-                             f"{row['slope']:.4g}{ref} | {row['edot_fb']:.4g} "
-                             f"[{THESIS_TABLE['edot_fb']:.4g}] | {row['ratio']:.4f} | "
+                             f"{row['slope']:.4g}{ref} | {row['edot_fb']:.4g}"
+                             + (f" [{THESIS_TABLE['edot_fb']:.4g}]" if ref else "")
+                             + f" | {row['ratio']:.4f} | "
                              f"{row['edot_dep']:.4g} | {row['ratio_dep']:.4f} | "
                              f"{row['slope'] / row['e_abs']:.3g} |")
             lines.append("")
