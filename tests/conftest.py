@@ -64,20 +64,3 @@ def twin_profile() -> Path:
             pytest.fail(msg + ": under CI the thesis's star must be tested, not skipped")
         pytest.skip(msg)
     return TWIN_PROFILE
-
-
-# Tests that run in processes of their own (a notebook's kernel, spawned sweep workers, CLI
-# and kill-test subprocesses, thread-count comparisons) load numba's compiled kernels from
-# its cache when another test has already compiled them, and compile them all over again
-# when they come first: on a fresh clone the coupled-run notebook took 162 s, its run 7 s
-# (2026-12-17, f6de9f6). They go last, each file in this order, the notebooks at the end.
-LAST = ("tests/unit/test_cli.py", "tests/unit/test_threads.py", "tests/unit/test_resume.py",
-        "tests/unit/test_sweep.py", "tests/test_notebooks.py")
-
-
-def pytest_collection_modifyitems(session, config, items):
-    def rank(item):
-        path = item.nodeid.split("::")[0]
-        return LAST.index(path) + 1 if path in LAST else 0
-
-    items.sort(key=rank)   # stable: the order within each group is kept
