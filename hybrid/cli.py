@@ -228,13 +228,6 @@ def _run(sim, args, out) -> int:
     return 0
 
 
-def _duration(seconds: float) -> str:
-    if seconds < 120:
-        return f"{seconds:.0f} s"
-    if seconds < 7200:
-        return f"{seconds / 60:.1f} min"
-    return f"{seconds / 3600:.1f} h"
-
 
 class _Progress:
     """Output callback printing a progress line at most every ``every`` seconds of wall
@@ -248,6 +241,8 @@ class _Progress:
         self.t = None
 
     def __call__(self, sim, row) -> None:
+        from hybrid.analysis.summary import format_duration
+
         now = time.perf_counter()
         if self.t is None:  # the first output (t = 0): the clock starts here
             self.t, self.wall = sim.t, now
@@ -256,8 +251,8 @@ class _Progress:
             return
         rate = (now - self.wall) / (sim.t - self.t)
         print(f"{self.name}: t = {sim.t:.6g} of {self.t_end:g} t_unit, {sim.state.steps} "
-              f"steps, {_duration(now - self.wall0)} wall; {rate:.3g} s per t_unit lately, "
-              f"~{_duration(rate * max(self.t_end - sim.t, 0.0))} left at that rate",
+              f"steps, {format_duration(now - self.wall0)} wall; {rate:.3g} s per t_unit lately, "
+              f"~{format_duration(rate * max(self.t_end - sim.t, 0.0))} left at that rate",
               flush=True)
         self.t, self.wall = sim.t, now
 

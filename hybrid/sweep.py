@@ -496,6 +496,7 @@ def sweep(scene: str | os.PathLike, grid, out: str | os.PathLike, *, zip: bool =
     """Run every member of ``grid`` over ``scene`` (a TOML path) into ``out``; the rows of
     DIR/results.csv (module docstring). ``grid``: {key: values} or a list of
     ``key=values`` texts; ``overrides`` apply to every member before its own values."""
+    from hybrid.analysis.summary import format_duration
     from hybrid.scene import Scene
 
     if executor not in EXECUTORS:
@@ -585,8 +586,8 @@ def sweep(scene: str | os.PathLike, grid, out: str | os.PathLike, *, zip: bool =
             say(f"[{finished}/{len(todo)}] {m.name}: {status}"
                 + (f" ({err})" if err else "")
                 + f"; {min(left, n_workers)} running, {failed} failed"
-                + (f", ~{_duration(eta)} left" if left else
-                   f"; all done in {_duration(time.perf_counter() - t0)}"))
+                + (f", ~{format_duration(eta)} left" if left else
+                   f"; all done in {format_duration(time.perf_counter() - t0)}"))
     except KeyboardInterrupt:
         pool.close(cancel=True)
         for m, _ in todo:
@@ -616,10 +617,3 @@ def _row(m: Member, status: str, error: str, metrics: dict) -> dict:
     row.update({k: float(metrics.get(k, math.nan)) for k in METRICS})
     return row
 
-
-def _duration(seconds: float) -> str:
-    if seconds < 120:
-        return f"{seconds:.0f} s"
-    if seconds < 7200:
-        return f"{seconds / 60:.0f} min"
-    return f"{seconds / 3600:.1f} h"

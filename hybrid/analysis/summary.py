@@ -16,7 +16,7 @@ import numpy as np
 
 from hybrid.analysis.diagnostics import conserved_energy
 
-__all__ = ["run_summary", "snapshot_summary"]
+__all__ = ["run_summary", "snapshot_summary", "format_duration"]
 
 
 def run_summary(run_dir: str | Path) -> list[str]:
@@ -115,3 +115,12 @@ def snapshot_summary(path: str | Path) -> list[str]:
                 masses = ", ".join(f"{x:.6g}" for x in f[key]["Masses"][()])
                 lines.append(f"  {what}: {masses} Msun")
     return lines
+
+
+def format_duration(seconds: float) -> str:
+    """A wall time for a progress line: seconds below 2 min, minutes below 2 h, then hours."""
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
