@@ -5,7 +5,7 @@ The shock position: SPH spreads the jump over about a kernel, its density peak l
 the shock radius R and its outer flank's half height (halfway from the peak to the ambient
 density) outside; R must lie between them, the front be narrower than h there, and the
 midpoint of the two be R to 1% (an energy 5% off moves R by 1%, R ~ E^(1/5)). Measured
-2026-12-17 at 26bad2f (R = 0.4585): at 32^3 the peak 0.4425 (-3.5%), the half height 0.4744
+2026-12-17 at ece4390 (R = 0.4585): at 32^3 the peak 0.4425 (-3.5%), the half height 0.4744
 (+3.5%, 0.42 h out), midpoint -0.01%, front 0.84 h; at 36^3 -2.4%, +3.1% (0.43 h), midpoint
 +0.35%, 0.76 h. At 32^3 the radial density profile's L1 error against the similarity
 solution 0.121 (0.108 at 36^3; bins of 0.005 out to r = 0.5; the SPH shock peaks at 2.38
