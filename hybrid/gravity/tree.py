@@ -253,7 +253,11 @@ def _gather_group(far, nf, near, nn, mn, com, quad, perm, start, end, pos, mass,
     noff[nn] = o
 
 
-@nb.njit(cache=True, inline="always")
+# Once per group, not inlined into _walk: numba compiled the walk in 29 s inlined, 19 s not
+# (2026-12-17), at the same speed (benchmarks/gravity_scaling.py --ns 30000: 540-550 ms
+# inlined, 523-528 ms not). The per-particle helpers stay inlined: _near_softened as a call
+# cost 5% of the walk.
+@nb.njit(cache=True)
 def _group(group, theta, alpha, a_ref, perm, start, end, left, right, lo, hi, mn, com, quad,
            hmax, bmax, pos, mass, h, far, near, stack, fb, noff, nbuf, nidx, box0):
     """One group's interaction lists (_interaction_lists, with the group's smallest a_ref)

@@ -90,7 +90,11 @@ def _slope(h, rho, mi, c, limited, d):
     return (rho / (mi * c)) ** (1.0 / 3.0) * x * x / (3.0 * h)
 
 
-@nb.njit(cache=True, inline="always")
+# Not inline="always" (numba IR inlining): called once per particle, its loop over the
+# neighbours dominates the call; inlined into the parallel _density_pass it made numba compile
+# that pass in 50 s instead of 36 s (a cold process, one thread, 2026-12-17), the pass running
+# within 2% as fast either way (benchmarks/sph_throughput.py --res 36, medians 299 / 304 ms)
+@nb.njit(cache=True)
 def _solve_h(h0, mi, rb, mb, m, c, hmax, kid, tol, limited, d, inv_a):
     """Newton-Raphson for rho(h) = rho_law(h) (m_i c / h^3, or eq. 3.1 with ``limited``,
     h in (d, d + a)) with a bisection bracket.
