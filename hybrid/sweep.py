@@ -47,7 +47,7 @@ import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable, Mapping, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -453,31 +453,6 @@ class _Dask:
             self.cluster.close()
 
 
-def _warm(scenes: Iterable) -> None:
-    """Compile each distinct stage list's kernels once here (numba's cache), on a small
-    unrelaxed copy of a member, two steps without output."""
-    from hybrid.driver import Simulation
-    from hybrid.pipeline import build_stages
-
-    seen = set()
-    for scene in scenes:
-        if scene.star is None or scene.star.point_mass or scene.sph is None:
-            continue            # no SPH: nothing numba compiles that is worth the warm-up
-        sig = tuple(type(s).__name__ for s in build_stages(scene))
-        if sig in seen:
-            continue
-        seen.add(sig)
-        n = max(min(scene.star.n_particles, 300), 2 * scene.sph.n_neighbours)
-        try:
-            small = scene.with_overrides([f"star.n_particles={n}", "star.relax=false",
-                                          "run.dt_floor=0"])
-            sim = Simulation(small)
-            sim.step()
-            sim.step()
-        except Exception:
-            pass    # the member itself will meet (and report) whatever stopped this
-
-
 # ------------------------------------------------------------------------------------------
 # the sweep
 # ------------------------------------------------------------------------------------------
@@ -560,7 +535,9 @@ def sweep(scene: str | os.PathLike, grid, out: str | os.PathLike, *, zip: bool =
     n_workers = int(workers) if workers else min(len(todo), cores)
     threads = max(1, cores // n_workers)
     if warm:
-        _warm(sc for _, sc in todo)
+        from hybrid.warm import warm_scenes
+
+        warm_scenes(sc for _, sc in todo)
     pool = _Dask(n_workers, threads, scheduler) if executor == "dask" else \
         _Processes(n_workers, threads)
     t0 = time.perf_counter()

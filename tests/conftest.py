@@ -24,6 +24,28 @@ if "PYTEST_XDIST_WORKER" in os.environ and "NUMBA_NUM_THREADS" not in os.environ
     os.environ["NUMBA_NUM_THREADS"] = str(max(1, (os.cpu_count() or 1) // _workers))
 
 
+@pytest.hookimpl(tryfirst=True)
+def pytest_sessionstart(session):
+    """Under xdist (the README's `-n 2`), before the workers start: compile every kernel
+    once, in as many processes as there are workers (hybrid.warm.warm_all). Otherwise each
+    worker, notebook kernel and CLI subprocess compiled the same kernels on its own first
+    call (~2 min of CPU each for the thesis scene's set on a fresh clone, 2026-12-17).
+    Nothing a test checks depends on it: a kernel compiled here is the one a test would
+    compile. HYBRID_NO_WARM=1 skips it."""
+    config = session.config
+    workers = getattr(config.option, "numprocesses", None) or 0
+    if ("PYTEST_XDIST_WORKER" in os.environ or not isinstance(workers, int) or workers < 1
+            or os.environ.get("HYBRID_NO_WARM")):
+        return
+    from hybrid.warm import warm_all
+
+    wall = warm_all(processes=workers)
+    reporter = config.pluginmanager.get_plugin("terminalreporter")
+    if reporter is not None:
+        reporter.write_line(f"hybrid: numba kernels compiled or loaded in {wall:.0f} s "
+                            f"({workers} processes, hybrid.warm)")
+
+
 def _under_ci() -> bool:
     return os.environ.get("CI", "").lower() in ("1", "true", "yes")
 
