@@ -78,8 +78,8 @@ def shipped_variants() -> list[tuple[str, tuple[str, ...]]]:
     # the BH inside the star from the first step: the Bridge's fast particles (the subset
     # forces), the BH layer's rates and the sink's swallowing
     close = small[:2] + ("orbit.periastron=1.0", "orbit.separation=5.0", "run.t_end=0.1")
-    out += [(str(SCENES / f), close) for f in ("thesis.toml", "thesis_sink.toml",
-                                                "thesis_starsmasher.toml")]
+    out += [(str(SCENES / f), close) for f in ("thesis.toml", "thesis_starsmasher.toml",
+                                                "thesis_sink.toml")]
     for path in sorted(SCENES.glob("*.toml")):
         if path.stem in _TEST_PROBLEMS:
             out.append((str(path), _TEST_PROBLEMS[path.stem] + ("run.t_end=0.001",)))
@@ -135,6 +135,35 @@ def _warm_gravity() -> None:
     point_mass_timesteps(pos, vel, pm_pos, pm_vel, pm_mass, pm_soft, kid)
 
 
+def _gravity_then(path: str, overrides: Sequence[str]) -> None:
+    _warm_gravity()
+    _warm_subset()
+    _run_variant(path, overrides)
+
+
+def _warm_subset() -> None:
+    """The Bridge's subset passes (the fast particles' hydro and near self-gravity), called
+    as hybrid.sph.hydro and hybrid.gravity.self_gravity call them, on a random cloud with
+    made-up gas fields (no SPH pass here: the other process is compiling those)."""
+    from hybrid.gravity.near import subset_near_gravity
+    from hybrid.sph.forces import hydro_subset_forces
+    from hybrid.tree.kdtree import build_tree
+
+    rng = np.random.default_rng(2)
+    n = _N_SMALL
+    pos = rng.standard_normal((n, 3))
+    vel = rng.standard_normal((n, 3))
+    mass, h = np.full(n, 1.0 / n), np.full(n, 0.3)
+    one, zero = np.ones(n), np.zeros(n)
+    tree = build_tree(pos)
+    members = np.arange(0, n, 7)
+    acc, du, vsig = np.zeros((n, 3)), np.zeros(n), np.zeros(n)
+    for zeta in (None, zero):
+        hydro_subset_forces(tree, members, pos, vel, mass, h, one, one, one, one, zero, zero,
+                            np.zeros(3), 0, 1.0, 2.0, True, 0, acc, du, vsig, zeta=zeta)
+    subset_near_gravity(tree, members, np.full(n, 0.5), pos, mass, h, 0, acc)
+
+
 def _child_init(cache: str) -> None:
     # relaxed stars of the warm-up go to a scratch cache of their own, never the caller's
     os.environ["HYBRID_CACHE"] = cache
@@ -150,8 +179,11 @@ def warm_all(processes: int = 2) -> float:
             ProcessPoolExecutor(max(1, processes), mp_context=get_context("spawn"),
                                 initializer=_child_init, initargs=(cache,)) as pool:
         # the thesis scene compiles the SPH kernels (density first, the longest) while the
-        # other process compiles the gravity kernels, which the scene then loads
-        first, rest = variants[0], variants[1:]
-        wait([pool.submit(_run_variant, *first), pool.submit(_warm_gravity)])
-        wait([pool.submit(_run_variant, p, o) for p, o in rest])
+        # other process compiles the gravity kernels and then, the SPH passes compiled by
+        # then, the close encounter's own (the Bridge's subset forces); whichever is free
+        # first takes the next variant, which by then mostly loads what these compiled
+        futures = [pool.submit(_run_variant, *variants[0]),
+                   pool.submit(_gravity_then, *variants[1])]
+        futures += [pool.submit(_run_variant, p, o) for p, o in variants[2:]]
+        wait(futures)
     return time.perf_counter() - t0
