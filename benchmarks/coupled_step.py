@@ -1,10 +1,14 @@
 """Cost of one coupled step (issue 5): the thesis encounter (15 Msun BH + 8 Msun SPH star,
 ideal gas + radiation, tree self-gravity) at N particles, timed per stage over a run of
 steps starting at t = 0 (BH 10 Rsun away). The star is placed but not relaxed (relaxation
-does not change the cost of a step). Target: <= 1/5 of StarSmasher's CPU build measured
-here (2 MPI ranks, direct gravity): 0.66 s/step at N = 2e4, 0.028 s/step at N = 3e3.
+does not change the cost of a step), against StarSmasher's CPU build measured on this
+machine (2 MPI ranks, direct gravity, with the BH; STARSMASHER below, each figure with where
+it is from): the measurement nearest in N is printed with the ratio. Target (issue 20):
+<= 1/10 of StarSmasher with its own SPH settings (cubic spline, 40 neighbours), and
+<= 0.15 s/step at N = 2e4 with the shipped Wendland C4 / 128.
 
     python benchmarks/coupled_step.py [--n 20000] [--steps 20] [--set key=value ...]
+        [--starsmasher S_PER_STEP]   (your own StarSmasher figure at this N instead)
 
 ``--set`` overrides scene keys, e.g. StarSmasher's own SPH settings for a like-for-like
 comparison (its defaults: cubic spline, nnopt = 23, "almost 40 neighbours"):
@@ -20,8 +24,14 @@ import numba
 import hybrid
 
 SCENES = Path(__file__).resolve().parents[1] / "data" / "scenes"
-# StarSmasher's CPU build on this machine, quiet, 2 MPI ranks, direct gravity, with the BH
-STARSMASHER = {3000: 0.028, 20000: 0.66}
+# StarSmasher's CPU build on this machine, 2 MPI ranks, direct gravity, with the BH:
+# N -> (s per step, where the figure is from). At N ~ 2e4 the figure measured side by side
+# with hybrid in one sitting (the host's speed varies by up to 1.6x between days; a quiet
+# 2026-12-14 gave 0.66 s at N = 2e4)
+STARSMASHER = {
+    3000: (0.028, "2026-12-14, docs/performance.md"),
+    19938: (0.874, "issue 20, side by side with hybrid in one sitting; 91% direct gravity"),
+}
 
 
 def main():
@@ -30,6 +40,8 @@ def main():
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="scene override (repeatable)")
+    ap.add_argument("--starsmasher", type=float, metavar="S_PER_STEP",
+                    help="StarSmasher's s/step at this N, measured by you, to compare with")
     a = ap.parse_args()
     scene = hybrid.Scene.from_toml(SCENES / "thesis.toml", [
         f"star.n_particles={a.n}", "star.relax=false", "run.t_end=1000",
@@ -79,13 +91,14 @@ def main():
         share = statistics.median(a / s for a, s in zip(stages["accretion"], stages["step"]))
         print(f"  the feedback pass ({acc.name}): {100 * share:.2f}% of a step (median)")
     med = statistics.median(stages["step"])
-    ref = STARSMASHER.get(a.n)
-    if ref is not None:
-        print(f"  {med:.3f} s/step; StarSmasher CPU (2 ranks) {ref} s/step at N = {a.n} -> "
-              f"ratio {med / ref:.2f} (target <= 0.20)")
+    if a.starsmasher is not None:
+        n_ref, ref, src = a.n, a.starsmasher, "--starsmasher"
     else:
-        print(f"  {med:.3f} s/step (StarSmasher measured at N = 3000 and 20000 only)")
-
+        n_ref = min(STARSMASHER, key=lambda n: (abs(n - a.n), -n))
+        ref, src = STARSMASHER[n_ref]
+    print(f"  {med:.3f} s/step; StarSmasher CPU (2 ranks) {ref} s/step at N = {n_ref} "
+          f"({src}) -> ratio {med / ref:.3f}"
+          + ("" if n_ref == a.n else f" (N differs: {a.n} here)"))
 
 if __name__ == "__main__":
     main()
