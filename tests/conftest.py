@@ -39,11 +39,15 @@ def pytest_sessionstart(session):
         return
     from hybrid.warm import warm_all
 
-    wall = warm_all(processes=workers)
     reporter = config.pluginmanager.get_plugin("terminalreporter")
+    try:
+        wall = warm_all(processes=workers)
+        line = (f"hybrid: numba kernels compiled or loaded in {wall:.0f} s ({workers} "
+                "processes, hybrid.warm)")
+    except Exception as exc:      # only a head start: the tests compile what they need
+        line = f"hybrid: warm-up failed ({type(exc).__name__}: {exc}); tests compile as they go"
     if reporter is not None:
-        reporter.write_line(f"hybrid: numba kernels compiled or loaded in {wall:.0f} s "
-                            f"({workers} processes, hybrid.warm)")
+        reporter.write_line(line)
 
 
 def _under_ci() -> bool:
