@@ -194,6 +194,12 @@ class GravityParams:
                           "~3e-4 instead of ~2e-3 at theta 0.5)")
     method: str = _p("tree", "'tree' (Barnes-Hut) or 'direct' (O(N^2) summation, the "
                      "reference)", choices=("tree", "direct"))
+    energy_theta: float = _p(0.2, "opening angle of the extra walk that measures E_pot for "
+                             "each diagnostics row when it is below gravity.theta (or with "
+                             "the relative criterion); 0: the step's own potential. The "
+                             "step's tree potential at theta 0.5 is off by ~3e-5 of E_pot "
+                             "and that error moves with the gas, which the energy diagnostic "
+                             "would show as drift (docs/accuracy.md)", lo=0.0, hi=1.5)
     zero_net_force: bool = _p(True, "remove the tree's net self-gravity force (zero for exact "
                               "gravity) so momentum is conserved to round-off")
     point_mass_softening: str = _p("point_mass", "gas <-> point-mass softening: 'point_mass' "

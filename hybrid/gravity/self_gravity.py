@@ -102,22 +102,31 @@ class SelfGravity(Stage):
                                 gas.h, self.kid, acc)
 
     def energy(self, gas, points=None) -> float:
-        """E_pot = 1/2 sum_i m_i phi_i, from the potential of the last pass (gas.pot).
+        """E_pot = 1/2 sum_i m_i phi_i at the current state, for the energy diagnostic.
 
-        With gravity.opening = "relative", phi comes from a pass by the angle gravity.theta
-        at the same state instead (on the hydro's tree and pair lists of these positions):
-        the relative criterion bounds each node's force error against alpha |a|, not its
-        potential error, so far nodes (small forces, large potentials) are accepted early
-        and its E_pot is ~5x less accurate than the geometric pass's (2.2e-5 against 4.7e-6
-        of E on the thesis star; docs/log/2026-12-14-scenes.md). The energy diagnostic would
-        show that error as drift; one extra walk per diagnostics row makes it as trustworthy
-        as with the geometric criterion."""
+        With the tree, phi comes from an extra walk by the angle gravity.energy_theta (on
+        the hydro's tree and pair lists of these positions) when that is below
+        gravity.theta, or whenever gravity.opening = "relative" (by energy_theta, or theta
+        if energy_theta = 0): the step's own potential at theta 0.5 is off by ~3e-5 of
+        E_pot on the thesis star, and that error changes as the star deforms, which the
+        diagnostic shows as energy drift that the dynamics does not have. On the thesis
+        encounter at N = 1000 (t = 0..8, Courant 0.3) the diagnostic's error was ~40% of
+        max - min of e_tot at theta 0.5 and ~60% at theta 0.3, Courant 0.15 (measured
+        against direct summation 2026-12-17 at 902908e; docs/log/2026-12-17-energy-floor.md).
+        The relative criterion bounds each node's force error against alpha |a|, not its
+        potential error, so its own E_pot is ~5x less accurate than the geometric pass's
+        (2.2e-5 against 4.7e-6 of E on the thesis star; docs/log/2026-12-14-scenes.md).
+        Otherwise (direct summation, or energy_theta = 0 or >= theta) the last pass's."""
         tree = self.hydro.tree
-        if self.p.method == "tree" and self.p.opening == "relative" and tree is not None:
-            _, pot = tree_gravity(tree, gas.pos, gas.mass, gas.h, self.kid,
-                                  float(self.p.theta), bool(self.p.quadrupole),
-                                  pairs=self.hydro.pair_lists())
-            return float(0.5 * np.sum(gas.mass * pot))
+        if self.p.method == "tree" and tree is not None:
+            theta_e = float(self.p.energy_theta)
+            relative = self.p.opening == "relative"
+            if relative and theta_e == 0.0:
+                theta_e = float(self.p.theta)
+            if relative or 0.0 < theta_e < float(self.p.theta):
+                _, pot = tree_gravity(tree, gas.pos, gas.mass, gas.h, self.kid, theta_e,
+                                      bool(self.p.quadrupole), pairs=self.hydro.pair_lists())
+                return float(0.5 * np.sum(gas.mass * pot))
         return self.last_pass_energy(gas)
 
     @staticmethod

@@ -156,7 +156,7 @@ def test_relative_opening_criterion_converges_to_direct_summation():
     assert np.linalg.norm(a[k] - a0[k]) < 1e-12 * g0[k]
 
 
-def _stage(opening, tree):
+def _stage(opening, tree, **params):
     """A gravity stage without the net-force removal, walking ``tree`` (in a run the hydro
     stage provides the tree and pair lists of its density pass)."""
     from types import SimpleNamespace
@@ -165,7 +165,8 @@ def _stage(opening, tree):
     from hybrid.scene import GravityParams
 
     neighbours = SimpleNamespace(tree=tree, pair_lists=lambda: None)
-    return SelfGravity(GravityParams(zero_net_force=False, opening=opening), 0, neighbours)
+    return SelfGravity(GravityParams(zero_net_force=False, opening=opening, **params), 0,
+                       neighbours)
 
 
 def _gas(n):
@@ -201,35 +202,47 @@ def test_gravity_stage_takes_the_first_reference_from_a_pass_by_angle():
     assert np.array_equal(gas.acc, a_geo)
 
 
-def test_relative_criterion_energy_comes_from_a_pass_by_angle(scenes_dir):
-    # the relative criterion bounds force errors, not potential errors: the energy
-    # diagnostic takes E_pot from a pass by angle at the same state, which is closer to
-    # direct summation than the relative pass's own potential
+def test_energy_diagnostic_comes_from_a_tighter_walk(scenes_dir):
+    # the step's potential at theta 0.5 (and the relative criterion's, which bounds force
+    # errors, not potential errors) is off by more than the energy diagnostic may drift:
+    # E_pot comes from a walk by gravity.energy_theta at the same state, closer to direct
+    # summation than the step's own potential
     import hybrid
 
     gas = _gas(8000)
     pos, mass, h = gas.pos, gas.mass, gas.h
     tree = build_tree(pos)
-    stage = _stage("relative", tree)
-    stage.compute(gas)
-    _, p_geo = tree_gravity(tree, pos, mass, h, 0)
     _, p0 = direct_gravity(pos, mass, h, 0)
-    e_direct, e_geo = 0.5 * np.sum(mass * p0), 0.5 * np.sum(mass * p_geo)
-    assert stage.energy(gas) == e_geo
-    e_last = stage.last_pass_energy(gas)
-    assert e_last == 0.5 * np.sum(mass * gas.pot)  # the relative pass's own potential
-    assert abs(e_geo - e_direct) < abs(e_last - e_direct)
-    # geometric: the pass's own potential, no extra walk
-    geo = _stage("geometric", tree)
+    e_direct = 0.5 * np.sum(mass * p0)
+    _, p_e = tree_gravity(tree, pos, mass, h, 0, 0.2)
+    e_tight = 0.5 * np.sum(mass * p_e)
+    for opening in ("relative", "geometric"):
+        stage = _stage(opening, tree)
+        stage.compute(gas)
+        assert stage.energy(gas) == e_tight
+        e_last = stage.last_pass_energy(gas)
+        assert e_last == 0.5 * np.sum(mass * gas.pot)  # the pass's own potential
+        assert abs(e_tight - e_direct) < 0.2 * abs(e_last - e_direct)
+    # energy_theta = 0: the geometric pass's own potential, no extra walk; the relative
+    # criterion's from a pass by theta
+    _, p_geo = tree_gravity(tree, pos, mass, h, 0)
+    e_geo = 0.5 * np.sum(mass * p_geo)
+    geo = _stage("geometric", tree, energy_theta=0.0)
     geo.compute(gas)
     assert geo.energy(gas) == 0.5 * np.sum(mass * gas.pot) == e_geo
+    rel = _stage("relative", tree, energy_theta=0.0)
+    rel.compute(gas)
+    assert rel.energy(gas) == e_geo
+    # an energy_theta at or above theta adds nothing
+    assert _stage("geometric", tree, theta=0.3, energy_theta=0.3).energy(gas) == (
+        _stage("geometric", tree, theta=0.3).last_pass_energy(gas))
     # the driver's diagnostic does this on the tree and pair lists of the last full pass
     scene = hybrid.Scene.from_toml(scenes_dir / "star.toml", [
         "star.n_particles=2000", "star.relax=false", "gravity.opening=relative"])
     sim = hybrid.Simulation(scene).step().step()
     g = sim.gas
     tree = build_tree(g.pos)
-    _, p_geo = tree_gravity(tree, g.pos, g.mass, g.h, sim.hydro.kid, 0.5,
+    _, p_geo = tree_gravity(tree, g.pos, g.mass, g.h, sim.hydro.kid, 0.2,
                             pairs=sim.hydro.pair_lists())
     e_expected = 0.5 * np.sum(g.mass * p_geo)
     assert sim.measure()["e_pot"] == pytest.approx(e_expected, rel=1e-13)
