@@ -9,6 +9,9 @@ it is from): the measurement nearest in N is printed with the ratio. Target (iss
 
     python benchmarks/coupled_step.py [--n 20000] [--steps 20] [--set key=value ...]
         [--starsmasher S_PER_STEP]   (your own StarSmasher figure at this N instead)
+    python benchmarks/coupled_step.py --ns 1000,3000,10000,30000,100000,200000 [--steps 10]
+        (each N in its own process, one after another; the table of s/step and the
+        least-squares exponent of s/step against N)
 
 ``--set`` overrides scene keys, e.g. StarSmasher's own SPH settings for a like-for-like
 comparison (its defaults: cubic spline, nnopt = 23, "almost 40 neighbours"):
@@ -42,7 +45,10 @@ def main():
                     help="scene override (repeatable)")
     ap.add_argument("--starsmasher", type=float, metavar="S_PER_STEP",
                     help="StarSmasher's s/step at this N, measured by you, to compare with")
+    ap.add_argument("--ns", help="comma-separated N: the cost's scaling with N")
     a = ap.parse_args()
+    if a.ns:
+        return scaling([int(x) for x in a.ns.split(",")], a.steps, a.set)
     scene = hybrid.Scene.from_toml(SCENES / "thesis.toml", [
         f"star.n_particles={a.n}", "star.relax=false", "run.t_end=1000",
         "output.diagnostics_dt=1000", "output.snapshot_dt=1000", "output.checkpoint_dt=1000",
@@ -99,6 +105,33 @@ def main():
     print(f"  {med:.3f} s/step; StarSmasher CPU (2 ranks) {ref} s/step at N = {n_ref} "
           f"({src}) -> ratio {med / ref:.3f}"
           + ("" if n_ref == a.n else f" (N differs: {a.n} here)"))
+
+def scaling(ns, steps, sets):
+    """Run this script at each N in a fresh process and fit s/step = c N^k."""
+    import re
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    rows = []
+    for n in ns:
+        cmd = [sys.executable, __file__, "--n", str(n), "--steps", str(steps)]
+        for kv in sets:
+            cmd += ["--set", kv]
+        out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+        stage = dict(re.findall(r"^  (density|hydro forces|self-gravity|step) +([0-9.]+) ms",
+                                out, re.M))
+        rows.append((n, {k: float(v) / 1e3 for k, v in stage.items()}))
+        print(f"N = {n:7d}: {rows[-1][1]['step']:.4f} s/step (density "
+              f"{rows[-1][1]['density']:.4f}, hydro forces {rows[-1][1]['hydro forces']:.4f}, "
+              f"self-gravity {rows[-1][1]['self-gravity']:.4f})", flush=True)
+    n = np.array([r[0] for r in rows], float)
+    for k in ("step", "density", "hydro forces", "self-gravity"):
+        y = np.array([r[1][k] for r in rows])
+        slope = np.polyfit(np.log(n), np.log(y), 1)[0]
+        print(f"  {k:13s} exponent {slope:.3f} over N = {ns[0]}..{ns[-1]}")
+
 
 if __name__ == "__main__":
     main()
