@@ -110,9 +110,11 @@ class SelfGravity(Stage):
         if energy_theta = 0): the step's own potential at theta 0.5 is off by ~3e-5 of
         E_pot on the thesis star, and that error changes as the star deforms, which the
         diagnostic shows as energy drift that the dynamics does not have. On the thesis
-        encounter at N = 1000 (t = 0..8, Courant 0.3) the diagnostic's error was ~40% of
-        max - min of e_tot at theta 0.5 and ~60% at theta 0.3, Courant 0.15 (measured
-        against direct summation 2026-12-17 at 902908e; docs/log/2026-12-17-energy-floor.md).
+        encounter at N = 1000 (t = 0..8) max - min of e_tot was 7.9e-5 of |E0| with the step's
+        potential and 4.9e-5 with this walk at theta 0.5, Courant 0.3, and 1.2e-5 against
+        4.7e-6 at theta 0.3, Courant 0.15 (`python benchmarks/accuracy/energy_floor.py --set
+        sph.courant=C [--set gravity.theta=0.3] [--set gravity.energy_theta=0]`, 2026-12-17
+        at 8a932dc; docs/log/2026-12-17-energy-floor.md).
         The relative criterion bounds each node's force error against alpha |a|, not its
         potential error, so its own E_pot is ~5x less accurate than the geometric pass's
         (2.2e-5 against 4.7e-6 of E on the thesis star; docs/log/2026-12-14-scenes.md).
