@@ -271,6 +271,11 @@ def _save(path: Path, result: dict) -> None:
 
 
 # ---------------------------------------------------------------------------- the page
+def _series(res, variant):
+    """The Courant study's runs of one variant, in COURANTS order."""
+    return [res[f"courant-{_slug(variant)}-{c:g}"] for c in COURANTS]
+
+
 def _slope(xs, ys):
     import numpy as np
 
@@ -284,7 +289,7 @@ def _fig_courant(res, path):
 
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
     for v in COURANT_VARIANTS:
-        r = [res[f"courant-{_slug(v)}-{c:g}"] for c in COURANTS]
+        r = _series(res, v)
         a1.loglog([x["mean_dt"] for x in r], [x["de"] for x in r], "o-", label=v)
         a2.loglog([x["wall"] for x in r], [x["de"] for x in r], "o-", label=v)
     x0 = res[f"courant-{_slug('direct summation')}-0.1"]
@@ -319,7 +324,7 @@ def _fig_cost(res, ns, path):
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.5))
     for v, mk in (("tree, theta 0.5 (default)", "o-"), ("tree, theta 0.25", "s-"),
                   ("direct summation", "v-")):
-        r = [res[f"courant-{_slug(v)}-{c:g}"] for c in COURANTS]
+        r = _series(res, v)
         ax.loglog([x["wall"] for x in r], [x["de"] for x in r], mk,
                   label=f"sph.courant {COURANTS[0]:g}..{COURANTS[-1]:g} ({v})")
     r = _theta_runs(res)
@@ -370,7 +375,7 @@ def write_page(res: dict, ns, command: str, commit: str, date: str) -> str:
     w("|---|" + "---|" * (len(COURANTS) + 1))
     slopes = {}
     for v in COURANT_VARIANTS:
-        r = [res[f"courant-{_slug(v)}-{c:g}"] for c in COURANTS]
+        r = _series(res, v)
         slopes[v] = _slope([x["mean_dt"] for x in r], [x["de"] for x in r])
         cells = [f"{x['de']:.2e} ({x['steps']} steps, {x['wall']:.0f} s)" for x in r]
         w(f"| {v} | " + " | ".join(cells) + f" | {slopes[v]:.2f} |")
