@@ -133,6 +133,13 @@ class Simulation:
                 stage.restore(saved[stage.name])
         if sim.bridge is not None and "bridge" in saved:
             sim.bridge.restore(saved["bridge"])
+        coupling = sim.stages.coupling
+        if coupling is not None and run.gas is not None and (
+                "pot" not in saved.get(coupling.name, {})):
+            # a checkpoint written before 2026-12-17 holds the coupling's pull but not its
+            # potential and energy, which the diagnostics read: recomputed at the same
+            # positions (the pull comes out the same, bit for bit)
+            coupling.compute(run.gas, points)
         sim.state = run
         sim._resumed = True
         # outputs whose interval changed are next due at the new interval's next multiple

@@ -130,6 +130,26 @@ class AccretionFeedback(Stage):
         self._deposited_start = self.deposited if self._deposited_start is None else previous
         gas.du += gas.du_fb
 
+    # the gas state at the BH of the last compute (its diagnostics columns), as checkpoint
+    # scalars: a resumed run measures what the run measured when it stopped
+    _GAS_STATE = ("rho", "cs2", "vrel2", "n_kernels")
+
+    def state(self) -> dict:
+        out = super().state()
+        for name in self._GAS_STATE:
+            out[f"gas_{name}"] = np.asarray(getattr(self.gas_state, name))
+        return out
+
+    def restore(self, saved: dict) -> None:
+        saved = dict(saved)
+        # checkpoints written before 2026-12-17 do not hold the gas state: it stays zero
+        # until the first compute
+        fields = {name: saved.pop(f"gas_{name}") for name in self._GAS_STATE
+                  if f"gas_{name}" in saved}
+        super().restore(saved)
+        if fields:
+            self.gas_state = GasAtBH(**{k: np.asarray(v).item() for k, v in fields.items()})
+
     def timesteps(self, gas, points):
         """C u_i / du_fb,i for the heated particles (C = sph.courant): one step raises no
         particle's u by more than the fraction C (the hydro's du/dt limit only watches

@@ -25,10 +25,13 @@ class PointMassCoupling(Stage):
 
     name = "gravity.point_mass"
     level = "fast"
-    # the point masses' pull on each gas particle at the last compute
-    ARRAYS = ("acc",)
-    # the gas's pull on each point mass (the next step's first kick of the point masses)
-    SCALARS = ("pm_acc",)
+    # the point masses' pull on each gas particle, and their potential there, at the last
+    # compute (the potential marks the remnant's centre in the diagnostics)
+    ARRAYS = ("acc", "pot")
+    # the gas's pull on each point mass (the next step's first kick of the point masses),
+    # and the coupling energy of the last compute: kept so that a run resumed from its
+    # checkpoint measures (Simulation.measure) what it measured when it stopped
+    SCALARS = ("pm_acc", "energy_c")
 
     def __init__(self, kid: int, average: bool = False):
         self.kid = int(kid)

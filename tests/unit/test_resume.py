@@ -50,6 +50,12 @@ def test_resume_is_bit_for_bit(tmp_path, case):
     resumed = hybrid.Simulation.from_checkpoint(tmp_path / "half" / "checkpoint.h5",
                                                 [f"run.t_end={t_end}"])
     assert resumed.t == pytest.approx(t_end / 2, rel=1e-12)
+    # before any step, the resumed run measures what the run measured when it stopped
+    last = {k: v[-1] for k, v in
+            read_diagnostics(tmp_path / "half" / "diagnostics.csv").items()}
+    row = resumed.measure()
+    for k, v in last.items():
+        assert row[k] == pytest.approx(v, rel=1e-12, abs=1e-300), k
     resumed.run()
     assert resumed.t == full.t and resumed.state.steps == full.state.steps
     # the rows, as text: every digit
