@@ -14,8 +14,9 @@ The studies (all on the thesis scene, data/scenes/thesis.toml, unless said):
 * courant: sph.courant in {0.6, 0.3, 0.2, 0.1} at N = 1000, t = 0..8 (through the first
   periastron, thesis Fig. 3.1's stretch): the energy error (max - min of e_tot over
   abs(E0), Fig. 3.1's measure) against the mean step t / steps, per gravity setting (the tree
-  at theta 0.5 and 0.25, direct summation) and with StarSmasher's limited h; the log slope of
-  error against mean dt (second order: 2).
+  with the default relative criterion, alpha 3e-4; by the opening angle theta 0.5 and 0.25;
+  direct summation) and with StarSmasher's limited h; the log slope of error against mean
+  dt (second order: 2).
 * n: N in --ns (30000 costs ~1 h on one core) on thesis_sink.toml with the PK feedback at
   alpha_E = 100, t = 0..20: m_bound_bh, m_unbound, the smallest sep_core, the peak edot_fb
   and n_fb, the energy error and the wall time: how the answers converge with N.
@@ -24,12 +25,12 @@ The studies (all on the thesis scene, data/scenes/thesis.toml, unless said):
   the walk's time (median of 3).
 * kernel: kernel and neighbour number on the Sod tube (data/scenes/sod.toml at resolution
   32): the L1 density error at t = 0.2 against the exact solution, and the wall time.
-* theta: the opening angle on the encounter (N = 1000, t = 0..8, sph.courant 0.1): energy
-  error against wall time.
+* theta: the opening angle and the relative criterion's alpha on the encounter (N = 1000,
+  t = 0..8, sph.courant 0.1): energy error against wall time.
 * softening: bh.softening in {0.05, 0.1, 0.3, 1.0} on the encounter (N = 1000, t = 0..20:
-  the BH's softening acts once it has captured gas, after the first periastron; theta 0.25
-  so that the tree's floor does not hide the step's error): energy error, steps, wall
-  time, and the masses bound to the BH and unbound at t = 20.
+  the BH's softening acts once it has captured gas, after the first periastron; the
+  default gravity): energy error, steps, wall time, and the masses bound to the BH and
+  unbound at t = 20.
 * orbit: the point-mass orbit (data/scenes/orbit.toml's two bodies and a third on a wide
   circular orbit about them, 10 periods of the pair):
   REBOUND's IAS15 (what hybrid uses) against WHFast and leapfrog at fixed steps: energy
@@ -54,19 +55,23 @@ DOC = ROOT / "docs" / "accuracy.md"
 IMAGES = ROOT / "docs" / "images"
 
 COURANTS = (0.6, 0.3, 0.2, 0.1)
+DEFAULT = "tree, relative alpha 3e-4 (default)"
+GEOMETRIC = "gravity.opening=geometric"
 COURANT_VARIANTS = {
-    "tree, theta 0.5 (default)": [],
-    "tree, theta 0.25": ["gravity.theta=0.25"],
+    DEFAULT: [],
+    "tree, theta 0.5": [GEOMETRIC, "gravity.theta=0.5"],
+    "tree, theta 0.25": [GEOMETRIC, "gravity.theta=0.25"],
     "direct summation": ["gravity.method=direct"],
-    "limited h, tree theta 0.25": ["sph.h_law=limited", "sph.hfloor=0.015",
-                                   "sph.hceiling=100", "gravity.theta=0.25"],
+    "limited h, tree (default)": ["sph.h_law=limited", "sph.hfloor=0.015",
+                                  "sph.hceiling=100"],
 }
 THETAS = (0.2, 0.25, 0.3, 0.4, 0.5, 0.7)
 # the opening angle on the encounter, at the smallest Courant factor (where the step's own
-# error is smallest); theta 0.25 and 0.5 are the Courant study's runs
+# error is smallest); theta 0.25 and 0.5 and alpha 3e-4 are the Courant study's runs
 THETA_COURANT = 0.1
 THETA_RUNS = (0.2, 0.3, 0.4, 0.7)
 ALPHAS = (3e-4, 1e-3, 3e-3)
+ALPHA_RUNS = (1e-4, 1e-3, 3e-3)
 KERNELS = (("cubic_spline", 40), ("cubic_spline", 58), ("wendland_c4", 128),
            ("wendland_c4", 200))
 SOFTENINGS = (0.05, 0.1, 0.3, 1.0)
@@ -115,13 +120,15 @@ def task_n(n: int) -> dict:
 
 def task_softening(eps: float) -> dict:
     return _encounter("thesis.toml", ["star.n_particles=1000", "run.t_end=20",
-                                      "output.diagnostics_dt=0.05", "gravity.theta=0.25",
-                                      f"bh.softening={eps}"])
+                                      "output.diagnostics_dt=0.05", f"bh.softening={eps}"])
 
 
 def task_theta(theta: float) -> dict:
-    return task_courant("tree, theta 0.5 (default)", THETA_COURANT,
-                        [f"gravity.theta={theta:g}"])
+    return task_courant("tree, theta 0.5", THETA_COURANT, [f"gravity.theta={theta:g}"])
+
+
+def task_alpha(alpha: float) -> dict:
+    return task_courant(DEFAULT, THETA_COURANT, [f"gravity.alpha={alpha:g}"])
 
 
 def task_gravity() -> dict:
@@ -247,6 +254,8 @@ def tasks(ns):
         out[f"softening-{eps:g}"] = (task_softening, (eps,))
     for th in THETA_RUNS:
         out[f"theta-{th:g}"] = (task_theta, (th,))
+    for al in ALPHA_RUNS:
+        out[f"alpha-{al:g}"] = (task_alpha, (al,))
     out["orbit"] = (task_orbit, ())
     return out
 
@@ -310,7 +319,14 @@ def _theta_runs(res):
     """(theta, result) on the encounter at THETA_COURANT, sorted by theta."""
     rows = [(th, res[f"theta-{th:g}"]) for th in THETA_RUNS]
     rows += [(0.25, res[f"courant-{_slug('tree, theta 0.25')}-{THETA_COURANT:g}"]),
-             (0.5, res[f"courant-{_slug('tree, theta 0.5 (default)')}-{THETA_COURANT:g}"])]
+             (0.5, res[f"courant-{_slug('tree, theta 0.5')}-{THETA_COURANT:g}"])]
+    return sorted(rows)
+
+
+def _alpha_runs(res):
+    """(alpha, result) of the relative criterion on the encounter at THETA_COURANT."""
+    rows = [(al, res[f"alpha-{al:g}"]) for al in ALPHA_RUNS]
+    rows += [(3e-4, res[f"courant-{_slug(DEFAULT)}-{THETA_COURANT:g}"])]
     return sorted(rows)
 
 
@@ -322,7 +338,7 @@ def _fig_cost(res, ns, path):
     import matplotlib.pyplot as plt
 
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.5))
-    for v, mk in (("tree, theta 0.5 (default)", "o-"), ("tree, theta 0.25", "s-"),
+    for v, mk in ((DEFAULT, "o-"), ("tree, theta 0.5", "D-"), ("tree, theta 0.25", "s-"),
                   ("direct summation", "v-")):
         r = _series(res, v)
         ax.loglog([x["wall"] for x in r], [x["de"] for x in r], mk,
@@ -392,12 +408,14 @@ def write_page(res: dict, ns, command: str, commit: str, date: str) -> str:
         w(f"| {r['setting']} | {r['time'] * 1e3:.0f} ms | {r['median']:.1e} | "
           f"{r['p99']:.1e} | {r['de_pot']:.1e} |")
     w("")
-    w(f"The same angles on the encounter (thesis scene, N = 1000, t = 0..8, sph.courant "
-      f"{THETA_COURANT:g}):\n")
-    w("| gravity.theta | energy error | steps | wall |")
-    w("|---|---|---|---|")
+    w(f"The same settings on the encounter (thesis scene, N = 1000, t = 0..8, sph.courant "
+      f"{THETA_COURANT:g}, where the step's own error is smallest):\n")
+    w("| gravity.opening | setting | energy error | steps | wall |")
+    w("|---|---|---|---|---|")
     for th, r in _theta_runs(res):
-        w(f"| {th:g} | {r['de']:.2e} | {r['steps']} | {r['wall']:.0f} s |")
+        w(f"| geometric | theta {th:g} | {r['de']:.2e} | {r['steps']} | {r['wall']:.0f} s |")
+    for al, r in _alpha_runs(res):
+        w(f"| relative | alpha {al:g} | {r['de']:.2e} | {r['steps']} | {r['wall']:.0f} s |")
     w("")
     w("## Resolution: N\n")
     w("thesis_sink.toml with the PK feedback at alpha_E = 100, t = 0..20 (the first "
@@ -427,8 +445,7 @@ def write_page(res: dict, ns, command: str, commit: str, date: str) -> str:
     w("")
     w("## The BH's softening\n")
     w("Thesis scene, N = 1000, t = 0..20 (the softening acts on the gas the BH captures at "
-      "the first periastron), gravity.theta = 0.25 (so the tree's floor does not hide the "
-      "step's error), default Courant.\n")
+      "the first periastron), default gravity and Courant.\n")
     w("| bh.softening | energy error | steps | wall | m_bound_bh at t = 20 | m_unbound |")
     w("|---|---|---|---|---|---|")
     for e in SOFTENINGS:
@@ -455,30 +472,32 @@ def write_page(res: dict, ns, command: str, commit: str, date: str) -> str:
 
 def recommendations(res, slopes) -> str:
     d = lambda v, c: res[f"courant-{_slug(v)}-{c:g}"]
-    t5, t25 = "tree, theta 0.5 (default)", "tree, theta 0.25"
-    q, p, c = d(t5, 0.3), d(t25, 0.3), d(t25, 0.1)
+    t5, t25 = "tree, theta 0.5", "tree, theta 0.25"
+    q, p, c = d(DEFAULT, 0.3), d(DEFAULT, 0.2), d(DEFAULT, 0.1)
     walk = {r["setting"]: r["time"] for r in res["gravity"]["rows"]}
     n = res["gravity"]["n"]
-    cost = walk["theta 0.25"] / walk["theta 0.5"]
+    cost = walk["relative, alpha 0.0003"] / walk["theta 0.5"]
+    cost25 = walk["theta 0.25"] / walk["theta 0.5"]
     return "\n".join([
         "## Which setting for which use\n",
         "From the tables above (N = 1000, t = 0..8; at N = 1000 the walk is near-direct "
-        f"whatever the angle, so theta costs little there; at N = {n} a walk at theta 0.25 "
-        f"takes {cost:.2f}x one at 0.5):\n",
+        "whatever the criterion, so it costs little there; at N = "
+        f"{n} a walk by the default relative criterion takes {cost:.2f}x one at theta 0.5, "
+        f"and one at theta 0.25 {cost25:.2f}x):\n",
         "| use | setting | energy error | wall |",
         "|---|---|---|---|",
-        f"| quick look | defaults (Courant 0.3, theta 0.5) | {q['de']:.1e} | {q['wall']:.0f} s |",
-        f"| production (energetics, feedback ledgers) | gravity.theta = 0.25 | {p['de']:.1e} | "
+        f"| quick look | defaults (Courant 0.3, relative alpha 3e-4) | {q['de']:.1e} | "
+        f"{q['wall']:.0f} s |",
+        f"| production (energetics, feedback ledgers) | sph.courant = 0.2 | {p['de']:.1e} | "
         f"{p['wall']:.0f} s |",
-        f"| convergence check | gravity.theta = 0.25, sph.courant = 0.1 | {c['de']:.1e} | "
-        f"{c['wall']:.0f} s |",
+        f"| convergence check | sph.courant = 0.1 | {c['de']:.1e} | {c['wall']:.0f} s |",
         "",
-        f"With the tree at theta 0.5 the error has a floor (slope {slopes[t5]:.2f}): the work "
-        "done by the tree's force error, which no step moves (`python "
-        "benchmarks/accuracy/tree_work.py` integrates it; docs/log/"
-        "2026-12-17-energy-floor.md). "
-        f"At theta 0.25 the slope is {slopes[t25]:.2f}, direct summation's "
-        f"{slopes['direct summation']:.2f}.",
+        f"The default tree's error falls with the step (slope {slopes[DEFAULT]:.2f}, direct "
+        f"summation's {slopes['direct summation']:.2f}). By the opening angle, theta 0.5 "
+        f"has a floor (slope {slopes[t5]:.2f}): the work done by the tree's force error, "
+        "which no step moves (`python benchmarks/accuracy/tree_work.py` integrates it; "
+        "docs/log/2026-12-17-energy-floor.md); theta 0.25 removes it (slope "
+        f"{slopes[t25]:.2f}) at {cost25:.2f}x the walk.",
         ""])
 
 

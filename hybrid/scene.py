@@ -181,15 +181,19 @@ class EOSParams:
 @dataclass
 class GravityParams:
     self_gravity: bool = _p(True, "gas self-gravity (Barnes-Hut tree)")
-    theta: float = _p(0.5, "tree opening angle (the geometric criterion; the relative one "
-                      "takes its first |a| from a pass by this angle)", lo=0.0, hi=1.5)
-    opening: str = _p("geometric", "tree opening criterion: 'geometric' (b_max < theta d) "
-                      "or 'relative' (node error below alpha |a|, Springel 2005 eq. 18; "
-                      "faster, but worse energy conservation in disrupted gas, "
-                      "docs/scenes.md)", choices=("geometric", "relative"))
-    alpha: float = _p(1e-3, "tolerance of the relative opening criterion (median force "
-                      "error ~6e-4, 99th percentile ~1.5e-3 on the thesis star)", lo=0.0,
-                      lo_open=True, hi=0.1)
+    theta: float = _p(0.5, "tree opening angle: the geometric criterion b_max < theta d, "
+                      "and the relative criterion's cap (it also requires it; its first "
+                      "|a| comes from a pass by this angle)", lo=0.0, hi=1.5)
+    opening: str = _p("relative", "tree opening criterion: 'relative' (node error below "
+                      "alpha |a|, Springel 2005 eq. 18, and the angle theta) or 'geometric' "
+                      "(the angle alone). At alpha 3e-4 the relative one takes the tree's "
+                      "energy floor off the thesis encounter (energy error second order in "
+                      "the step, like direct summation) for ~7% more time per coupled step "
+                      "than theta 0.5 alone (docs/accuracy.md)",
+                      choices=("geometric", "relative"))
+    alpha: float = _p(3e-4, "tolerance of the relative opening criterion (thesis star, N = "
+                      "1e4: median force error 1.4e-4, 99th percentile 4.8e-4, against "
+                      "2.6e-4 and 2.8e-3 at theta 0.5 alone)", lo=0.0, lo_open=True, hi=0.1)
     quadrupole: bool = _p(True, "add node quadrupoles to the monopoles (RMS force error "
                           "~3e-4 instead of ~2e-3 at theta 0.5)")
     method: str = _p("tree", "'tree' (Barnes-Hut) or 'direct' (O(N^2) summation, the "

@@ -44,8 +44,8 @@ class SelfGravity(Stage):
         g = self.p
         if g.method == "direct":
             return "direct summation, kernel-softened"
-        mac = (f"relative opening alpha={g.alpha:g}" if g.opening == "relative"
-               else f"theta={g.theta:g}")
+        mac = (f"relative opening alpha={g.alpha:g} within theta={g.theta:g}"
+               if g.opening == "relative" else f"theta={g.theta:g}")
         return (f"Barnes-Hut tree, {mac}, " + ("quadrupole" if g.quadrupole else "monopole")
                 + ", kernel-softened")
 

@@ -26,15 +26,19 @@ The opening criterion is one of
 
 * geometric: b_max < theta d_min (the Salmon & Warren 1994 form of the opening angle, safe
   when the centre of mass sits in a corner);
-* relative: G M b_max^3 / d_min^5 < alpha |a_ref| and b_max < d_min. The left side is the
-  size of the first term a quadrupole expansion drops (the octupole), so each node's error is
-  held to a fraction alpha of the group's acceleration |a_ref| (the smallest of its
+* relative: G M b_max^3 / d_min^5 < alpha |a_ref| and b_max < theta d_min. The left side
+  is the size of the first term a quadrupole expansion drops (the octupole), so each node's
+  error is held to a fraction alpha of the group's acceleration |a_ref| (the smallest of its
   particles' |a| on the last pass): Springel 2005 (MNRAS 364, 1105) eq. 18, the relative
   criterion of Gadget-2, written for its monopole error M l^2 / r^4, here one order higher.
-  b_max < d_min keeps the group outside the node's sphere, where the expansion converges.
-  Far from the bulk (|a| large) it accepts nodes the opening angle rejects, near a star's
-  centre (|a| -> 0) it opens more: at the same median error it gives a far smaller error
-  tail for fewer interactions (docs/performance.md).
+  Near a star's centre (|a| -> 0) it opens more than the angle alone. The angle stays as a
+  cap: where |a| is large (gas piled deep in a point mass's well, whose own self-gravity is
+  strong) the relative test alone accepts nodes the angle rejects, and their force error,
+  small against that gas's |a|, does work on it as it orbits fast: in the thesis
+  encounter's disrupted phase (N = 1e4, t = 20..21) the energy changed by -2.9e-5 with the
+  relative test alone at alpha 3e-4, -3.0e-6 with theta 0.5 alone and -2.4e-6 with both
+  (benchmarks/accuracy/criterion_drift.py, 2026-12-17). theta = 1 gives the relative test
+  alone (the expansion converges only for b_max < d_min).
 
 Accepted nodes act on each particle through
 
@@ -125,18 +129,20 @@ def _add_quad(quad, node, m, x, y, z):
 
 @nb.njit(cache=True, inline="always")
 def _accept(node, d2, soft, theta, alpha, a_ref, mn, bmax):
-    """The opening test of a node at squared distance d2 (see the module docstring):
-    alpha > 0 is the relative criterion with reference acceleration a_ref, else the
-    geometric one with angle theta; soft is the larger kernel radius involved."""
+    """The opening test of a node at squared distance d2 (see the module docstring): the
+    angle theta, and with alpha > 0 also the relative criterion with reference acceleration
+    a_ref; soft is the larger kernel radius involved."""
     if d2 <= soft * soft:
         return False
     b2 = bmax[node] * bmax[node]
+    if b2 >= theta * theta * d2:
+        return False
     if alpha > 0.0:
         # (M b^3)^2 < (alpha |a| d^5)^2, no square roots
         mb3 = mn[node] * b2 * bmax[node]
         ad = alpha * a_ref * d2 * d2
-        return b2 < d2 and mb3 * mb3 < ad * ad * d2
-    return b2 < theta * theta * d2
+        return mb3 * mb3 < ad * ad * d2
+    return True
 
 
 @nb.njit(cache=True)
@@ -469,8 +475,8 @@ def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: b
     """Softened self-gravity on ``tree`` (built on pos): accelerations (N, 3) and potentials
     (N,), with E_pot = 1/2 sum m_i phi_i.
 
-    Opening criterion: geometric with angle ``theta`` (default), or, with alpha > 0 and
-    ``a_ref`` (N,) (each particle's |a| from a recent pass, > 0, in G = 1 units), the relative
+    Opening criterion: geometric with angle ``theta``, and with alpha > 0 and ``a_ref``
+    (N,) (each particle's |a| from a recent pass, > 0, in G = 1 units) also the relative
     criterion with tolerance alpha (module docstring); a_ref = 0 opens every node for that
     particle's group.
 

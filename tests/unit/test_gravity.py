@@ -11,6 +11,7 @@ from hybrid.gravity.tree import tree_gravity
 from hybrid.sph.density import compute_density
 from hybrid.kernels import _f, _g, force_factor, potential_factor, w_unit
 from hybrid.tree import build_tree
+from hybrid.scene import GravityParams
 
 
 @pytest.mark.parametrize("kid", [0, 1])
@@ -132,7 +133,8 @@ def test_relative_opening_criterion_converges_to_direct_summation():
     # 4.9e-4, 1.2e-4, 1.8e-6 with the leaves as groups)
     rms_last = np.inf
     for alpha in (1e-2, 1e-3, 1e-4, 1e-6):
-        a, p = tree_gravity(tree, pos, mass, h, 0, alpha=alpha, a_ref=a_ref)
+        # theta = 1: the relative test alone (the angle's cap does not bind)
+        a, p = tree_gravity(tree, pos, mass, h, 0, theta=1.0, alpha=alpha, a_ref=a_ref)
         err = np.linalg.norm(a - a0, axis=1) / g0
         rms = np.sqrt(np.mean(err**2))
         assert err.max() < 10 * alpha, f"alpha {alpha}: max error {err.max():.2e}"
@@ -141,9 +143,24 @@ def test_relative_opening_criterion_converges_to_direct_summation():
         else:
             assert rms < rms_last
         rms_last, alpha_last = rms, alpha
-        if alpha == 1e-3:  # the scene default: as accurate as theta = 0.5 (rms <= 2e-3)
+        if alpha == 1e-3:  # as accurate as theta = 0.5 (rms <= 2e-3)
             assert rms <= 2e-3
             assert 0.5 * np.sum(mass * p) == pytest.approx(0.5 * np.sum(mass * p0), rel=1e-3)
+    # the scene default (gravity.alpha) beats theta = 0.5 in the median and in the tail
+    # (here, 2026-12-17: 99th percentile 5.8e-4 against 8.7e-4; on the relaxed N = 1e4
+    # thesis star with the pair lists 4.8e-4 against 2.8e-3, docs/accuracy.md)
+    g = GravityParams()
+    a, _ = tree_gravity(tree, pos, mass, h, 0, theta=g.theta, alpha=g.alpha, a_ref=a_ref)
+    err = np.linalg.norm(a - a0, axis=1) / g0
+    err_geo = np.linalg.norm(a_geo - a0, axis=1) / g0
+    assert np.median(err) < np.median(err_geo)
+    assert np.percentile(err, 99) < 0.8 * np.percentile(err_geo, 99)
+    # with the angle as a cap the walk opens every node either test alone would open: no
+    # less accurate than the relative test alone
+    a1, _ = tree_gravity(tree, pos, mass, h, 0, theta=1.0, alpha=g.alpha, a_ref=a_ref)
+    err1 = np.linalg.norm(a1 - a0, axis=1) / g0
+    assert np.percentile(err, 99) <= np.percentile(err1, 99)
+    assert np.sqrt(np.mean(err**2)) <= np.sqrt(np.mean(err1**2))
     with pytest.raises(ValueError, match="a_ref"):
         tree_gravity(tree, pos, mass, h, 0, alpha=1e-3)
     with pytest.raises(ValueError, match="a_ref"):
@@ -162,7 +179,6 @@ def _stage(opening, tree, **params):
     from types import SimpleNamespace
 
     from hybrid.gravity.self_gravity import SelfGravity
-    from hybrid.scene import GravityParams
 
     neighbours = SimpleNamespace(tree=tree, pair_lists=lambda: None)
     return SelfGravity(GravityParams(zero_net_force=False, opening=opening, **params), 0,
@@ -186,7 +202,7 @@ def test_gravity_stage_takes_the_first_reference_from_a_pass_by_angle():
     stage.compute(gas)
     a_geo, _ = tree_gravity(tree, pos, mass, h, 0)
     g_geo = np.sqrt(np.einsum("ij,ij->i", a_geo, a_geo))
-    a_rel, _ = tree_gravity(tree, pos, mass, h, 0, alpha=1e-3, a_ref=g_geo)
+    a_rel, _ = tree_gravity(tree, pos, mass, h, 0, alpha=stage.p.alpha, a_ref=g_geo)
     assert np.array_equal(gas.acc, a_rel)
     assert not np.array_equal(a_rel, a_geo)
     np.testing.assert_allclose(stage.g_ref, np.linalg.norm(a_rel, axis=1), rtol=1e-14)
@@ -194,11 +210,11 @@ def test_gravity_stage_takes_the_first_reference_from_a_pass_by_angle():
     g_ref = stage.g_ref.copy()
     gas.acc[:] = 0.0
     stage.compute(gas)
-    a2, _ = tree_gravity(tree, pos, mass, h, 0, alpha=1e-3, a_ref=g_ref)
+    a2, _ = tree_gravity(tree, pos, mass, h, 0, alpha=stage.p.alpha, a_ref=g_ref)
     assert np.array_equal(gas.acc, a2)
     # geometric: by angle throughout
     gas.acc[:] = 0.0
-    _stage("geometric", tree).compute(gas)  # the default
+    _stage("geometric", tree).compute(gas)
     assert np.array_equal(gas.acc, a_geo)
 
 
