@@ -7,7 +7,8 @@ Every run is one process on one core (NUMBA_NUM_THREADS=1; ``--workers`` at once
 start method), so the wall times are single-core times and comparable with each other.
 Each task's result is kept in OUT/<task>.json; a rerun does only the missing tasks
 (``--fresh`` redoes all) and rewrites the page from them. On the 2-core machine of
-docs/performance.md the whole study takes ~25 minutes.
+docs/performance.md the whole study takes ~21 minutes (--fresh at fdf131e, the relaxed
+stars cached), and N = 3e4 adds ~1 h on one core.
 
 The studies (all on the thesis scene, data/scenes/thesis.toml, unless said):
 
@@ -405,7 +406,10 @@ def write_page(res: dict, ns, command: str, commit: str, date: str) -> str:
     w("| setting | time per walk | median force error | 99th percentile | E_pot error |")
     w("|---|---|---|---|---|")
     for r in g["rows"]:
-        w(f"| {r['setting']} | {r['time'] * 1e3:.0f} ms | {r['median']:.1e} | "
+        # the relative criterion's walks are capped by the angle 0.5, as in a run
+        name = r["setting"] + (" within theta 0.5" if r["setting"].startswith("relative")
+                               else "")
+        w(f"| {name} | {r['time'] * 1e3:.0f} ms | {r['median']:.1e} | "
           f"{r['p99']:.1e} | {r['de_pot']:.1e} |")
     w("")
     w(f"The same settings on the encounter (thesis scene, N = 1000, t = 0..8, sph.courant "
