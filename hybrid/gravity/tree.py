@@ -37,8 +37,8 @@ The opening criterion is one of
   small against that gas's |a|, does work on it as it orbits fast: in the thesis
   encounter's disrupted phase (N = 1e4, t = 20..21) the energy changed by -2.9e-5 with the
   relative test alone at alpha 3e-4, -3.0e-6 with theta 0.5 alone and -2.4e-6 with both
-  (benchmarks/accuracy/criterion_drift.py, 2026-12-17). theta = 1 gives the relative test
-  alone (the expansion converges only for b_max < d_min).
+  (benchmarks/accuracy/criterion_drift.py, 2026-12-17). theta >= 1 gives the relative
+  test alone (with b_max < d_min, outside which the expansion does not converge).
 
 Accepted nodes act on each particle through
 
@@ -135,7 +135,10 @@ def _accept(node, d2, soft, theta, alpha, a_ref, mn, bmax):
     if d2 <= soft * soft:
         return False
     b2 = bmax[node] * bmax[node]
-    if b2 >= theta * theta * d2:
+    # the relative test's cap is at most b_max < d_min (outside the node's sphere, where the
+    # expansion converges) whatever the angle
+    cap = min(theta, 1.0) if alpha > 0.0 else theta
+    if b2 >= cap * cap * d2:
         return False
     if alpha > 0.0:
         # (M b^3)^2 < (alpha |a| d^5)^2, no square roots

@@ -161,6 +161,9 @@ def test_relative_opening_criterion_converges_to_direct_summation():
     err1 = np.linalg.norm(a1 - a0, axis=1) / g0
     assert np.percentile(err, 99) <= np.percentile(err1, 99)
     assert np.sqrt(np.mean(err**2)) <= np.sqrt(np.mean(err1**2))
+    # an angle above 1 does not let the relative test accept a node around the group
+    a15, _ = tree_gravity(tree, pos, mass, h, 0, theta=1.5, alpha=g.alpha, a_ref=a_ref)
+    np.testing.assert_array_equal(a15, a1)
     with pytest.raises(ValueError, match="a_ref"):
         tree_gravity(tree, pos, mass, h, 0, alpha=1e-3)
     with pytest.raises(ValueError, match="a_ref"):
