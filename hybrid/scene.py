@@ -192,8 +192,8 @@ class GravityParams:
                       "than theta 0.5 alone (docs/accuracy.md)",
                       choices=("geometric", "relative"))
     alpha: float = _p(3e-4, "tolerance of the relative opening criterion (thesis star, N = "
-                      "1e4: median force error 1.4e-4, 99th percentile 4.8e-4, against "
-                      "2.6e-4 and 2.8e-3 at theta 0.5 alone)", lo=0.0, lo_open=True, hi=0.1)
+                      "1e4: median force error 1.4e-4, 99th percentile 4.1e-4, against "
+                      "2.6e-4 and 2.7e-3 at theta 0.5 alone; docs/accuracy.md)", lo=0.0, lo_open=True, hi=0.1)
     quadrupole: bool = _p(True, "add node quadrupoles to the monopoles (RMS force error "
                           "~3e-4 instead of ~2e-3 at theta 0.5)")
     method: str = _p("tree", "'tree' (Barnes-Hut) or 'direct' (O(N^2) summation, the "

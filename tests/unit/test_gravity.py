@@ -147,8 +147,8 @@ def test_relative_opening_criterion_converges_to_direct_summation():
             assert rms <= 2e-3
             assert 0.5 * np.sum(mass * p) == pytest.approx(0.5 * np.sum(mass * p0), rel=1e-3)
     # the scene default (gravity.alpha) beats theta = 0.5 in the median and in the tail
-    # (here, 2026-12-17: 99th percentile 5.8e-4 against 8.7e-4; on the relaxed N = 1e4
-    # thesis star with the pair lists 4.8e-4 against 2.8e-3, docs/accuracy.md)
+    # (here, at 0bbfecc: 99th percentile 4.6e-4 against 8.7e-4; on the relaxed N = 1e4
+    # thesis star with the pair lists 4.1e-4 against 2.7e-3, docs/accuracy.md)
     g = GravityParams()
     a, _ = tree_gravity(tree, pos, mass, h, 0, theta=g.theta, alpha=g.alpha, a_ref=a_ref)
     err = np.linalg.norm(a - a0, axis=1) / g0
