@@ -11,12 +11,13 @@ the BH take the coupling's substeps) for --steps steps and times each part of th
 * accrete: the sink (and the coupling forces again after a swallow);
 * rest: the sort and the bookkeeping.
 
-    python benchmarks/late_step.py RUN_DIR [--steps 20]
+    python benchmarks/late_step.py RUN_DIR [--steps 20] [--levels L]
 
 Nothing is written to RUN_DIR (the continuation writes into a scratch directory). Medians
 over the steps; the substeps per step and the fast particles are the run's own.
 """
 import argparse
+import dataclasses
 import statistics
 import tempfile
 import time
@@ -30,11 +31,17 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("run_dir")
     ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--levels", type=int, default=None,
+                    help="timestep.levels for the continuation (default: the run's)")
     a = ap.parse_args()
     scratch = tempfile.TemporaryDirectory(prefix="late_step_")
     sim = hybrid.Simulation.from_checkpoint(
         a.run_dir, ["run.t_end=1e5", "output.diagnostics_dt=1e4", "output.snapshot_dt=1e4",
                     "output.checkpoint_dt=1e4"], out=scratch.name)
+    if a.levels is not None:
+        # a physics key: a checkpoint may not change it, so the Bridge's copy is replaced
+        # (the split chosen at the first step's end uses it)
+        sim.bridge.p = dataclasses.replace(sim.bridge.p, levels=a.levels)
     sim.step()   # compiles / loads every kernel
     timings = {}
     inside = [0.0]   # time of the timed calls made within the current one

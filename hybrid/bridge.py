@@ -16,58 +16,121 @@ round-off; each level is a symmetric kick-drift-kick, so the scheme is second or
 (tests/validation/test_bridge_order.py); a star far from every point mass has no fast
 particles and runs exactly as with one global step.
 
+Levels (timestep.levels = L > 1): the fast particles are not all given the shortest
+substep but a power-of-two hierarchy of them, each particle the longest its own limit allows
+(individual block timesteps, Makino 1991; r-RESPA nested once per level, Tuckerman et al.
+1992 sec. III). Level 0 is the slow step dt; level m >= 1 takes substeps
+h_m = dt / (n_1 2^(m-1)), the finest (m = L) those of the coupling. A pair force belongs to the
+level of its faster particle: F_m is the sum of the pairs (hydro, and the switched near field
+of self-gravity) whose faster particle is on level m, both sides, so the slow forces are the
+full pass less F_1 + ... + F_L and every part is still a sum of equal and opposite pairs.
+Each F_m is kicked as a symmetric kick-drift-kick of its own substep; the members of the
+levels that end a substep have their density summed again there, every other particle that
+pairs with them has its density drifted from its last sum (Hydro.predict_density). A particle
+is fast when its limit is below dt, and its level is the coarsest whose substep is within its
+own substep limit (the proximity limits x timestep.substep_factor, and its SPH limits); the
+limiter of Saitoh & Makino (2009, hybrid.sph.limiter) keeps neighbours within two levels.
+L = 1 is the two-level split above, step for step.
+
 Keys: the [timestep] section (hybrid.scene.TimestepParams): proximity_factor, subcycle,
-subcycle_fraction, substep_factor; they act on every point mass, the BH and a star's core
-alike. timestep.sph and proximity = "starsmasher" (with cn1-cn7) replace the gas's own
+subcycle_fraction, substep_factor, levels; they act on every point mass, the BH and a star's
+core alike. timestep.sph and proximity = "starsmasher" (with cn1-cn7) replace the gas's own
 limits and the proximity limits by StarSmasher's (tstep.f; hybrid.sph.timestep and
 hybrid.gravity.point_mass.starsmasher_timesteps).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Optional
 
 import numpy as np
 
-__all__ = ["Bridge", "SplitState", "FAST_COST"]
+from hybrid.sph.limiter import neighbour_limit
+
+__all__ = ["Bridge", "SplitState", "FAST_COST", "LEVEL_CALL_COST", "LIMITER"]
 
 # One fast particle's substep (its pair sums, both sides, its density and its near-field
 # self-gravity) costs about this many particle updates of a full force pass: measured 33 vs
 # 40 us per particle (thesis scene, N = 1e4, t = 60 state, 2 threads). Used to choose how
 # many particles are fast (Bridge.split).
 FAST_COST = 0.8
+# A level's force evaluation on a substep has a part that grows with N, not with its members
+# (the per-particle terms, the tree's bounds, the work items' arrays): about this many
+# particle updates per particle of the gas. Used to choose how many levels to use.
+LEVEL_CALL_COST = 0.01
+# Saitoh & Makino (2009): with timestep.levels > 1 no particle's limit exceeds this times the
+# shortest of its neighbours' (hybrid.sph.limiter)
+LIMITER = 4.0
 
 
 @dataclass
 class SplitState:
     """The split chosen at the end of the last step (what the next step runs with).
 
-    fast (N,) bool: the fast particles; acc_fast (N, 3), du_fast (N,): the part of the slow
-    stages' forces that involves them (both sides of their pairs; the Bridge took it out of
-    gas.acc, gas.du); r_switch (N,): a fast particle's self-gravity switching radius (0 for
-    the others); dt_next, dt_sub_next: the next step and its substep."""
+    level (N,) int8: each particle's level (0 slow, 1..L fast; L = n_levels); acc_lv
+    (L, N, 3), du_lv (L, N): F_m, the part of the slow stages' forces of the pairs whose
+    faster particle is on level m + 1 (both sides; the Bridge took their sum out of gas.acc,
+    gas.du); r_switch (N,): a fast particle's self-gravity switching radius (0 for the
+    others); dt_next, dt_sub_next: the next step and its finest substep's limit."""
 
-    fast: np.ndarray
-    acc_fast: np.ndarray
-    du_fast: np.ndarray
+    level: np.ndarray
+    acc_lv: np.ndarray
+    du_lv: np.ndarray
     r_switch: np.ndarray
     dt_next: float = 0.0
     dt_sub_next: float = 0.0
 
-    ARRAYS = ("fast", "acc_fast", "du_fast", "r_switch")
+    ARRAYS = ("level", "acc_lv", "du_lv", "r_switch")
+    # the arrays whose particle axis is the second
+    _BY_LEVEL = ("acc_lv", "du_lv")
 
     @classmethod
-    def empty(cls, n: int) -> "SplitState":
-        return cls(np.zeros(n, np.bool_), np.zeros((n, 3)), np.zeros(n), np.zeros(n))
+    def empty(cls, n: int, n_levels: int = 1) -> "SplitState":
+        return cls(np.zeros(n, np.int8), np.zeros((n_levels, n, 3)), np.zeros((n_levels, n)),
+                   np.zeros(n))
+
+    @property
+    def n_levels(self) -> int:
+        return self.acc_lv.shape[0]
+
+    @property
+    def fast(self) -> np.ndarray:
+        """(N,) bool: the fast particles (any level above 0)."""
+        return self.level > 0
+
+    @property
+    def acc_fast(self) -> np.ndarray:
+        """(N, 3): the fast part of the slow stages' forces, every level's."""
+        return self.acc_lv.sum(axis=0)
+
+    @property
+    def du_fast(self) -> np.ndarray:
+        return self.du_lv.sum(axis=0)
 
     @property
     def members(self) -> np.ndarray:
         """Indices of the fast particles."""
-        return np.flatnonzero(self.fast)
+        return np.flatnonzero(self.level)
 
     def reorder(self, order: np.ndarray) -> None:
         for name in self.ARRAYS:
-            setattr(self, name, np.ascontiguousarray(getattr(self, name)[order]))
+            a = getattr(self, name)
+            a = a[:, order] if name in self._BY_LEVEL else a[order]
+            setattr(self, name, np.ascontiguousarray(a))
+
+
+class _Level:
+    """What a slow stage's ``subset`` computes on one level: the pairs of ``members`` (the
+    level's particles) with no particle of ``exclude`` (the faster levels'; None when there
+    are none), the members' switching radii ``r_switch``; ``update``: the particles whose
+    density is summed again first (the members of every level ending the substep)."""
+
+    __slots__ = ("members", "exclude", "r_switch", "update")
+
+    def __init__(self, members, exclude, r_switch, update):
+        self.members, self.exclude, self.r_switch, self.update = (members, exclude, r_switch,
+                                                                  update)
 
 
 class Bridge:
@@ -93,10 +156,16 @@ class Bridge:
         # the stages whose forces the fast particles' pairs are split off from, in step order
         self.split_stages = tuple(s for s in (hydro, gravity) if s is not None)
         self.state: Optional[SplitState] = None
-        # set at the start of each step (begin_step)
+        # set at the start of each step (begin_step): the fast particles, by level
+        # (_level[m - 1]: level m; _at_least[m - 1]: levels >= m), the particles whose
+        # density is drifted on a substep ending level m (_nbrs[m - 1]) and the density
+        # each particle was last summed or drifted from (_rho_ref, _h_ref at _t_ref)
         self._members = np.empty(0, np.int64)
-        self._nbrs = None
-        self._rho0 = self._h0 = None
+        self._level: list = []
+        self._at_least: list = []
+        self._nbrs: list = []
+        self._rho_ref = self._h_ref = self._t_ref = None
+        self._strides = (1,)
 
     def describe(self) -> str:
         p = self.p
@@ -122,6 +191,10 @@ class Bridge:
                        f"to the fastest {p.subcycle_fraction:g} of the gas, take substeps "
                        f"(proximity limits x {p.substep_factor:g}; r-RESPA, Tuckerman et al. "
                        "1992)")
+            if p.levels > 1:
+                limits += (f", on up to {p.levels} power-of-two levels of substeps, each "
+                           f"particle's the longest its limits allow, neighbours within "
+                           f"{LIMITER:g}x (Saitoh & Makino 2009)")
         return limits
 
     # -- per-particle arrays ----------------------------------------------------------------
@@ -129,21 +202,26 @@ class Bridge:
         """The gas was permuted by ``order``, or reduced to it (a sink swallowed the rest,
         mid-step): the split's arrays follow, and the step's members and their neighbours
         are renumbered (the swallowed ones dropped)."""
-        if self.state is not None:
-            n_old = self.state.fast.shape[0]
-            self.state.reorder(order)
-            has_nbrs = self._nbrs is not None and self._nbrs.size
-            if not (self._members.size or has_nbrs):
-                return  # nothing to renumber (no split this step): no N-long map
-            new = np.full(n_old, -1, np.int64)
-            new[order] = np.arange(len(order))
-            if self._members.size:
-                m = new[self._members]
-                self._members = m[m >= 0]
-            if has_nbrs:
-                nb = new[self._nbrs]
-                kept = nb >= 0
-                self._nbrs, self._rho0, self._h0 = nb[kept], self._rho0[kept], self._h0[kept]
+        if self.state is None:
+            return
+        n_old = self.state.level.shape[0]
+        self.state.reorder(order)
+        if not (self._members.size or any(a.size for a in self._nbrs)):
+            return  # nothing to renumber (no split this step): no N-long map
+        new = np.full(n_old, -1, np.int64)
+        new[order] = np.arange(len(order))
+
+        def renumber(idx):
+            m = new[idx]
+            return m[m >= 0]
+
+        self._members = renumber(self._members)
+        self._level = [renumber(a) for a in self._level]
+        self._at_least = [renumber(a) for a in self._at_least]
+        self._nbrs = [renumber(a) for a in self._nbrs]
+        if self._rho_ref is not None:
+            self._rho_ref, self._h_ref, self._t_ref = (self._rho_ref[order], self._h_ref[order],
+                                                       self._t_ref[order])
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The split's per-particle arrays."""
@@ -160,9 +238,16 @@ class Bridge:
                     dt_sub_next=np.float64(sp.dt_sub_next))
 
     def restore(self, saved: dict) -> None:
-        """The split of ``saved`` (read from a checkpoint)."""
-        self.state = SplitState(**{k: np.array(saved[k]) for k in SplitState.ARRAYS},
-                                dt_next=float(saved["dt_next"]),
+        """The split of ``saved`` (read from a checkpoint; one written before levels, with
+        the fast mask and one fast part, is a split of one level)."""
+        if "level" in saved:
+            arrays = {k: np.array(saved[k]) for k in SplitState.ARRAYS}
+        else:
+            arrays = dict(level=np.array(saved["fast"]).astype(np.int8),
+                          acc_lv=np.array(saved["acc_fast"])[None],
+                          du_lv=np.array(saved["du_fast"])[None],
+                          r_switch=np.array(saved["r_switch"]))
+        self.state = SplitState(**arrays, dt_next=float(saved["dt_next"]),
                                 dt_sub_next=float(saved["dt_sub_next"]))
 
     # -- the split --------------------------------------------------------------------------
@@ -185,9 +270,16 @@ class Bridge:
         d_sub: the gas deep in a well keeps the substeps' limit), among the k whose step is
         at least twice d_sub. Without timestep.subcycle or point masses the step is the
         shortest limit and nothing is fast, and a star far from any point mass (no
-        proximity limit among the shortest) runs exactly as with one global step."""
+        proximity limit among the shortest) runs exactly as with one global step.
+
+        With timestep.levels = L > 1 each fast particle takes the substeps of its own level
+        (module docstring): the limits first pass the Saitoh & Makino limiter (no limit
+        above LIMITER times a neighbour's), k minimises N / d_(k) + FAST_COST sum_q 1/e_q
+        over the k fastest (e_q: particle q's substep limit rounded down to d_sub 2^j), and
+        the number of levels (up to L) the estimated work of the step, FAST_COST times the
+        members' substeps plus LEVEL_CALL_COST N per level evaluated."""
         p, n = self.p, gas.n
-        if self.state is None or self.state.fast.shape[0] != n:
+        if self.state is None or self.state.level.shape[0] != n:
             self.state = SplitState.empty(n)
         sp = self.state
         coupling = self.coupling
@@ -200,6 +292,8 @@ class Bridge:
             limit = stage.timesteps(gas, points)
             if limit is not None:
                 np.minimum(d, limit, out=d)
+        levels = p.levels if (coupling is not None and p.subcycle) else 1
+        d_own = d.copy() if levels > 1 else None   # each particle's substep limit
         d_sub = float(d.min())
         if coupling is not None and p.proximity == "starsmasher":
             prox = coupling.starsmasher_timesteps(gas, points, acc, p.cn5, p.cn6, p.cn7)
@@ -212,6 +306,14 @@ class Bridge:
             prox *= self.hydro.p.courant * p.proximity_factor
             d_sub = min(d_sub, p.substep_factor * float(prox.min()))
             np.minimum(d, prox, out=d)
+        if levels > 1:
+            np.minimum(d_own, p.substep_factor * prox, out=d_own)
+            lists = self.hydro.pair_lists()
+            if lists is not None:
+                # among the fast particles (a slow particle's pairs with a fast one are
+                # the fast one's, on its level: the limiter need not reach the slow gas)
+                np.minimum(d_own, neighbour_limit(lists, d_own, LIMITER), out=d_own)
+            d_sub = float(d_own.min())
         # at most n - 1 fast: one particle's limit is left to set the step (fraction 1)
         k_max = min(int(p.subcycle_fraction * n), n - 1) if (
             coupling is not None and p.subcycle) else 0
@@ -222,24 +324,43 @@ class Bridge:
             # substeps' limit: with d.min() that gas stepped 4x longer whenever no split
             # paid, and the energy drifted (docs/log/2026-12-14-scenes.md)
             d_glob = d_sub
-            # the k_max + 1 shortest limits, sorted; leaving out the k shortest makes the
-            # step part[k] and costs k fast particles' pair sums on substeps of d_sub
-            part = np.sort(np.partition(d, k_max)[:k_max + 1])
             ks = np.arange(k_max + 1)
-            rate = n / part + FAST_COST * ks / d_sub   # work per unit time
+            if levels == 1:
+                # the k_max + 1 shortest limits, sorted; leaving out the k shortest makes
+                # the step part[k] and costs k fast particles' pair sums on substeps of d_sub
+                part = np.sort(np.partition(d, k_max)[:k_max + 1])
+                rate = n / part + FAST_COST * ks / d_sub   # work per unit time
+            else:
+                idx = np.argpartition(d, k_max)[:k_max + 1]
+                idx = idx[np.argsort(d[idx], kind="stable")]
+                part = d[idx]
+                # each fast particle's substeps per unit time, on its own level
+                e = d_sub * np.exp2(np.minimum(np.floor(np.log2(d_own[idx] / d_sub)),
+                                               levels - 1))
+                rate = n / part + FAST_COST * np.concatenate(([0.0], np.cumsum(1.0 / e)[:-1]))
             rate[part < 2.0 * d_glob] = np.inf   # not worth it below a doubled step
             rate[0] = n / d_glob
             k = int(np.argmin(rate))
+        n_levels = 1
         if k == 0:
             sp.dt_next = sp.dt_sub_next = d_glob
-            sp.fast[:] = False
+            level = np.zeros(n, np.int8)
         else:
             sp.dt_next, sp.dt_sub_next = float(part[k]), d_sub
-            sp.fast[:] = d < part[k]
-        sp.acc_fast[:] = 0.0
-        sp.du_fast[:] = 0.0
+            fast = d < part[k]
+            level = fast.astype(np.int8)
+            if levels > 1:
+                n_levels, lv = self._levels(sp.dt_next, d_sub, d_own[fast], levels, n)
+                level[fast] = lv
+        sp.level = level
+        if sp.acc_lv.shape[0] != n_levels:
+            sp.acc_lv, sp.du_lv = np.zeros((n_levels, n, 3)), np.zeros((n_levels, n))
+        else:
+            sp.acc_lv[:] = 0.0
+            sp.du_lv[:] = 0.0
         sp.r_switch[:] = 0.0
-        self._members = members = np.flatnonzero(sp.fast)
+        self._set_levels()
+        members = self._members
         if members.size:
             if self.gravity is not None:
                 # the members' self-gravity from within R_i = 2 h_i + |v_i - v_pm| dt of
@@ -251,14 +372,68 @@ class Bridge:
                 v_rel = gas.vel[members] - pm_v[np.argmin(d2, axis=1)]
                 sp.r_switch[members] = (2.0 * gas.h[members] + sp.dt_next
                                         * np.sqrt((v_rel * v_rel).sum(axis=1)))
-            self._subset(gas, points, sp.acc_fast, sp.du_fast, update=False)
-            gas.acc -= sp.acc_fast
-            gas.du -= sp.du_fast
+            self._evaluate(gas, points, 1, sp.acc_lv, sp.du_lv, update=False)
+            gas.acc -= sp.acc_lv.sum(axis=0) if n_levels > 1 else sp.acc_lv[0]
+            gas.du -= sp.du_lv.sum(axis=0) if n_levels > 1 else sp.du_lv[0]
 
-    def _subset(self, gas, points, acc, du, update: bool) -> None:
-        """The fast part of every split stage's forces at the current state into acc, du."""
-        for stage in self.split_stages:
-            stage.subset(gas, points, self, acc, du, update=update)
+    @staticmethod
+    def _levels(dt: float, d_sub: float, d_own: np.ndarray, levels: int, n: int):
+        """(L, the fast particles' levels) for a step dt whose finest substep is at most
+        d_sub: of L = 1..levels, the one of least estimated work per step (FAST_COST per
+        member and substep, LEVEL_CALL_COST n per level evaluated on a substep)."""
+        n_tot = math.ceil(dt / d_sub * (1 - 1e-12))
+        # a particle's finest-substep multiple it may take: 2^j <= d_own / d_sub
+        j = np.floor(np.log2(np.maximum(d_own / d_sub, 1.0))).astype(np.int64)
+        best = None
+        for big_l in range(1, levels + 1):
+            if big_l > 1 and 2 ** (big_l - 2) >= n_tot:
+                break   # the coarsest fast level would be no longer than the step
+            n_1 = math.ceil(n_tot / 2 ** (big_l - 1))
+            lv = np.clip(big_l - j, 1, big_l)
+            counts = np.bincount(lv, minlength=big_l + 1)[1:]
+            subs = n_1 * 2.0 ** np.arange(big_l)          # level m's substeps per step
+            work = (FAST_COST * float((counts * subs).sum())
+                    + LEVEL_CALL_COST * n * float(subs[counts > 0].sum()))
+            if best is None or work < best[0]:
+                best = (work, big_l, lv.astype(np.int8))
+        return best[1], best[2]
+
+    def substeps(self, dt: float) -> tuple[int, tuple[int, ...]]:
+        """(K, strides) for a step of dt (the planned one, or shorter to land on an output
+        time): K finest substeps, no longer than the split's finest limit, and level m's
+        substep is strides[m - 1] of them (strides[-1] = 1)."""
+        sp = self.state
+        big_l = sp.n_levels
+        n_1 = max(1, math.ceil(dt / (sp.dt_sub_next * 2 ** (big_l - 1)) * (1 - 1e-12)))
+        self._strides = tuple(2 ** (big_l - m) for m in range(1, big_l + 1))
+        return n_1 * 2 ** (big_l - 1), self._strides
+
+    def _set_levels(self) -> None:
+        sp = self.state
+        self._members = np.flatnonzero(sp.level)
+        big_l = sp.n_levels
+        if big_l == 1:
+            self._level = self._at_least = [self._members]
+        else:
+            self._level = [np.flatnonzero(sp.level == m) for m in range(1, big_l + 1)]
+            self._at_least = [np.flatnonzero(sp.level >= m) for m in range(1, big_l + 1)]
+
+    def _evaluate(self, gas, points, first: int, acc_lv, du_lv, update: bool) -> None:
+        """F_m of levels m = first..L at the current state into acc_lv[m - 1], du_lv[m - 1];
+        ``update``: sum the density of every particle of these levels first."""
+        big_l = len(self._level)
+        sp = self.state
+        for m in range(first, big_l + 1):
+            members = self._level[m - 1]
+            acc, du = acc_lv[m - 1], du_lv[m - 1]
+            if not members.size:
+                acc[:] = 0.0
+                du[:] = 0.0
+                continue
+            view = _Level(members, self._at_least[m] if m < big_l else None, sp.r_switch,
+                          self._at_least[first - 1] if (update and m == first) else None)
+            for stage in self.split_stages:
+                stage.subset(gas, points, view, acc, du, update=view.update is not None)
 
     @property
     def members(self) -> np.ndarray:
@@ -271,43 +446,77 @@ class Bridge:
 
     # -- the substeps -----------------------------------------------------------------------
     def begin_step(self, gas) -> None:
-        """At the start of a step, after the particles were sorted: the fast members, and
-        their hydro neighbours (the other side of their pairs, du_fast != 0), whose density
-        is not summed on the substeps but drifted from its value now
-        (Hydro.predict_density); their Balsara factors stay those of the full pass."""
+        """At the start of a step, after the particles were sorted: the fast members by
+        level, and their hydro neighbours (the other side of their pairs, du != 0) on
+        slower levels, whose density is not summed on a substep but drifted from its last
+        sum (Hydro.predict_density); their Balsara factors stay those of the full pass."""
         sp = self.state
-        self._members = np.flatnonzero(sp.fast)
-        self._nbrs = np.flatnonzero((sp.du_fast != 0.0) & ~sp.fast) if self._members.size \
-            else np.empty(0, np.int64)
-        self._rho0, self._h0 = gas.rho[self._nbrs], gas.h[self._nbrs]
+        self._set_levels()
+        if not self._members.size:
+            self._nbrs = []
+            return
+        big_l = sp.n_levels
+        if big_l == 1:
+            self._nbrs = [np.flatnonzero((sp.du_lv[0] != 0.0) & ~sp.fast)]
+        else:
+            touched = np.zeros(gas.n, np.bool_)
+            self._nbrs = [None] * big_l
+            for m in range(big_l, 0, -1):
+                touched |= sp.du_lv[m - 1] != 0.0
+                self._nbrs[m - 1] = np.flatnonzero(touched & (sp.level < m))
+        self._rho_ref, self._h_ref = gas.rho.copy(), gas.h.copy()
+        self._t_ref = np.zeros(gas.n)
 
-    def kick_members(self, gas, dt: float) -> None:
-        """Kick the gas over dt with the fast particles' pairs."""
+    def kick_levels(self, gas, k: int, h: float) -> None:
+        """At the boundary k (in finest substeps of length h from the step's start): kick
+        the gas over half a substep of every level whose substeps start or end there with
+        that level's pairs (k = 0 and k = K: every level)."""
         if self._members.size:
             sp = self.state
-            gas.vel += dt * sp.acc_fast
-            gas.u += dt * sp.du_fast
+            for m, stride in enumerate(self._strides):
+                if k % stride == 0:
+                    dt = 0.5 * h * stride
+                    gas.vel += dt * sp.acc_lv[m]
+                    gas.u += dt * sp.du_lv[m]
 
-    def substep(self, gas, points, tau: float, half: float, h: float) -> None:
-        """The fast particles' pair forces at the end of a substep, tau after the step's
-        start (substep length h, half = half the step), after the drift and the coupling.
+    def substep(self, gas, points, k: int, tau: float, half: float, h: float) -> None:
+        """The pair forces of the levels whose substeps end at the end of finest substep
+        k (1-based, tau = k h after the step's start; half = half the step), after the
+        drift and the coupling.
 
-        The fast pairs need v and u at the end of the substep. The slow kicks are impulses at
-        the ends of the step, so the state carries half of the slow change in advance:
-        predict with the slow derivatives spread over the step (at t0 + dt this is the state
-        the closing slow forces see); without this the fast pairs see relative velocities
-        off by ~dt/2 times the slow force, which is large wherever the split cuts a balanced
-        pressure gradient."""
+        The pairs need v and u at tau. The kicks of the other levels are impulses at the
+        ends of their substeps, so the state carries part of their change in advance:
+        predict with each level's forces spread over its substep (and the slow ones over
+        the step; at t0 + dt this is the state the closing slow forces see); without this
+        the fast pairs see relative velocities off by ~dt/2 times the slow force, which is
+        large wherever the split cuts a balanced pressure gradient."""
         if not self._members.size:
             return
         sp = self.state
+        strides = self._strides
+        first = next(m for m, s in enumerate(strides, 1) if k % s == 0)
         v_k, u_k = gas.vel.copy(), gas.u.copy()
         lag = tau - half
-        gas.vel += 0.5 * h * (self.coupling.acc + sp.acc_fast) + lag * gas.acc
-        gas.u += 0.5 * h * sp.du_fast + lag * gas.du
+        if len(strides) == 1:
+            gas.vel += 0.5 * h * (self.coupling.acc + sp.acc_lv[0]) + lag * gas.acc
+            gas.u += 0.5 * h * sp.du_lv[0] + lag * gas.du
+        else:
+            gas.vel += 0.5 * h * self.coupling.acc + lag * gas.acc
+            gas.u += lag * gas.du
+            for m, s in enumerate(strides):
+                # tau less the middle of level m's current substep
+                c = h * (k - ((k - 1) // s) * s - 0.5 * s)
+                gas.vel += c * sp.acc_lv[m]
+                gas.u += c * sp.du_lv[m]
         np.maximum(gas.u, 0.0, out=gas.u)
-        self.hydro.predict_density(gas, self._nbrs, self._rho0, self._h0, tau)
-        self._subset(gas, points, sp.acc_fast, sp.du_fast, update=True)
+        nbrs = self._nbrs[first - 1]
+        self.hydro.predict_density(gas, nbrs, self._rho_ref[nbrs], self._h_ref[nbrs],
+                                   tau - self._t_ref[nbrs] if first > 1 else tau)
+        self._evaluate(gas, points, first, sp.acc_lv, sp.du_lv, update=True)
+        if len(strides) > 1:
+            summed = self._at_least[first - 1]
+            self._rho_ref[summed], self._h_ref[summed] = gas.rho[summed], gas.h[summed]
+            self._t_ref[summed] = tau
         gas.vel[:], gas.u[:] = v_k, u_k
 
     def close(self, gas, points):
@@ -315,7 +524,10 @@ class Bridge:
         evaluation (the step's members, same pairs and switching radii): (acc, du) for the
         closing slow kick."""
         if self._members.size:
-            fast_acc, fast_du = np.empty_like(gas.acc), np.empty_like(gas.du)
-            self._subset(gas, points, fast_acc, fast_du, update=False)
-            return gas.acc - fast_acc, gas.du - fast_du
+            big_l = len(self._level)
+            fast_acc, fast_du = np.empty((big_l,) + gas.acc.shape), np.empty((big_l, gas.n))
+            self._evaluate(gas, points, 1, fast_acc, fast_du, update=False)
+            if big_l == 1:
+                return gas.acc - fast_acc[0], gas.du - fast_du[0]
+            return gas.acc - fast_acc.sum(axis=0), gas.du - fast_du.sum(axis=0)
         return gas.acc.copy(), gas.du.copy()

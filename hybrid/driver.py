@@ -253,8 +253,8 @@ class Simulation:
             n_left = math.ceil((t_target - st.t) / dt * (1 - 1e-12))
             dt = (t_target - st.t) / max(n_left, 1)
             t_new = t_target if n_left <= 1 else st.t + dt
-            n_sub = max(1, math.ceil(dt / dt_sub * (1 - 1e-12)))
-            self._step(dt, t_new, n_sub)
+            n_sub, strides = self.bridge.substeps(dt)
+            self._step(dt, t_new, n_sub, strides)
             for stage in self.stages.forces:
                 stage.end_step(st, dt)
             st.dt = dt
@@ -263,7 +263,7 @@ class Simulation:
             st.t = t_new
             split = self.bridge.state
 
-    def _step(self, dt: float, t_new: float, n_sub: int) -> None:
+    def _step(self, dt: float, t_new: float, n_sub: int, strides=(1,)) -> None:
         """One Bridge step (Fujii et al. 2007) with the fast forces subcycled (r-RESPA,
         Tuckerman, Berne & Martyna 1992, J. Chem. Phys. 97, 1990; the split is chosen by
         hybrid.bridge at the end of the previous step):
@@ -275,6 +275,10 @@ class Simulation:
                 point masses under their own gravity (dt/n), evaluate the fast forces again
                 and kick (dt/2n) with them,
             kick (dt/2) with the new slow forces.
+
+        With the split's levels (timestep.levels > 1, hybrid.bridge) the fast particles'
+        pairs of level m are kicked at the ends of their own substeps, strides[m - 1] of the
+        n_sub finest ones, and evaluated again at their ends (nested r-RESPA).
 
         Each level is a symmetric kick-drift-kick, so the scheme is second order; every
         force in it is a sum of equal and opposite pair forces, so momentum is conserved to
@@ -288,7 +292,7 @@ class Simulation:
         gas.u += half * gas.du
         t0, h = self.state.t, dt / n_sub
         for k in range(n_sub):
-            self._kick_fast(0.5 * h)
+            self._kick_fast(0.5 * h, k)
             gas.pos += h * gas.vel
             self.hydro.wrap(gas.pos)
             for stage in self.stages.forces:
@@ -299,8 +303,8 @@ class Simulation:
                 self.points.set_step_hint(2.0 * h)
                 self.points.integrate(t_new if k == n_sub - 1 else t0 + (k + 1) * h)
             self._fast_forces()
-            bridge.substep(gas, self.points, (k + 1) * h, half, h)
-            self._kick_fast(0.5 * h)
+            bridge.substep(gas, self.points, k + 1, (k + 1) * h, half, h)
+            self._kick_fast(0.5 * h, k + 1)
         self._accrete(dt)
         # the slow forces need v and u at the end of the step: predict them with the old
         # derivatives
@@ -366,10 +370,12 @@ class Simulation:
         for stage in self.stages.fast:
             stage.compute(self.state.gas, self.points)
 
-    def _kick_fast(self, dt: float) -> None:
+    def _kick_fast(self, dt: float, k: int) -> None:
+        """Kick with the fast stages over dt (half a finest substep) and with the split's
+        levels whose substeps start or end at the boundary k of the finest ones."""
         for stage in self.stages.fast:
             stage.kick(self.state.gas, self.points, dt)
-        self.bridge.kick_members(self.state.gas, dt)
+        self.bridge.kick_levels(self.state.gas, k, 2.0 * dt)
 
     def _sort(self) -> None:
         """Put the particles in tree order (neighbour walks then read memory in sequence);

@@ -259,6 +259,11 @@ class TimestepParams:
                                "mass's softening drifts in energy steeply with its step, the "
                                "rest of the gas does not pay for it)", lo=0.0, lo_open=True,
                                hi=1.0)
+    levels: int = _p(1, "with timestep.subcycle, the most power-of-two levels of substeps for "
+                     "the fast gas (individual block timesteps, each particle on the longest "
+                     "substep its limits allow, with the Saitoh & Makino 2009 limiter); 1: "
+                     "every fast particle on the shortest substep (hybrid.bridge)", lo=1,
+                     hi=12)
 
 
 @dataclass

@@ -60,9 +60,11 @@ class Stage:
 
     def subset(self, gas, points, split, acc, du, update: bool = True) -> None:
         """Slow stages: add to acc (N, 3) and du (N,) the part of this stage's forces that
-        the Bridge's fast particles (``split.members``, hybrid.bridge.SplitState) take onto
-        the substeps; ``update``: bring what the members' part depends on up to date first
-        (their density on a substep), else use the state of the last ``compute``."""
+        the Bridge's fast particles of one level take onto the substeps: the pairs with a
+        particle of ``split.members`` and none of ``split.exclude`` (the faster levels', or
+        None; hybrid.bridge); ``update``: bring what that part depends on up to date first
+        (the density of ``split.update`` on a substep), else use the state of the last
+        ``compute``."""
 
     def drift(self, gas, dt: float) -> None:
         """After the gas drifted by dt: advance what the stage predicts between its computes

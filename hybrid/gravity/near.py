@@ -100,12 +100,14 @@ def _near(pos, mass, h, kid, members, r_in, perm, start, end, left, right, lo, h
 
 
 def subset_near_gravity(tree, members, r_in, pos, mass, h, kid: int, acc,
-                        G: float = 1.0) -> None:
+                        G: float = 1.0, exclude=None) -> None:
     """Add G sum_ij S(r_ij; R_ij, 2 R_ij) F_ij to acc (N, 3) for every pair with at least one
-    particle in ``members`` (int indices) and r_ij < 2 R_ij, both sides. ``r_in`` (N,) holds
-    each member's switching radius (> 0; the value at other particles is ignored) and the pair
-    uses R_ij = the larger of its members' radii. ``tree`` is a hybrid.tree.Tree whose
-    boxes bound the current positions (built or refitted on them); open boundaries."""
+    particle in ``members`` (int indices), none in ``exclude`` (int indices or None) and
+    r_ij < 2 R_ij, both sides. ``r_in`` (N,) holds each member's switching radius (> 0; the
+    value at other particles is ignored) and the pair uses R_ij = the larger of its members'
+    radii. ``tree`` is a hybrid.tree.Tree whose boxes bound the current positions (built or
+    refitted on them); open boundaries. With ``exclude`` the particles of the faster levels
+    of the Bridge's split (hybrid.bridge): a member's pairs with them are theirs."""
     members = np.ascontiguousarray(members, np.int64)
     n = pos.shape[0]
     if members.size == 0:
@@ -114,6 +116,10 @@ def subset_near_gravity(tree, members, r_in, pos, mass, h, kid: int, acc,
     radius[members] = r_in[members]
     if not np.all(radius[members] > 0.0):
         raise ValueError("every member needs a switching radius r_in > 0")
+    if exclude is not None:
+        # an infinite radius: the kernel leaves the pair to the excluded particle, which
+        # is not a member here, so no one sums it
+        radius[exclude] = np.inf
     n_items = max(1, min(SUBSET_ITEMS, members.size))
     acc_p = np.zeros((n_items, n, 3))
     _near(pos, mass, h, int(kid), members, radius, tree.perm, tree.start, tree.end,

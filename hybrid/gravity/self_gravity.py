@@ -92,14 +92,15 @@ class SelfGravity(Stage):
         gas.pot = pot
 
     def subset(self, gas, points, split, acc, du, update: bool = True) -> None:
-        """Add the fast part of the self-gravity of the Bridge's members to acc: every pair
-        with a member i within 2 R_i (R_i = split.r_switch[i]), switched smoothly from 1 at R
-        to 0 at 2R (hybrid.gravity.near), both sides, on the hydro's tree (which bounds the
-        current positions: the hydro's own subset, called first, refits it)."""
+        """Add the fast part of the self-gravity of the Bridge's members of a level to acc:
+        every pair with a member i within 2 R_i (R_i = split.r_switch[i]) and no particle of
+        a faster level (split.exclude), switched smoothly from 1 at R to 0 at 2R
+        (hybrid.gravity.near), both sides, on the hydro's tree (which bounds the current
+        positions: the hydro's own subset, called first, refits it)."""
         members = split.members
         if members.size:
             subset_near_gravity(self.hydro.tree, members, split.r_switch, gas.pos, gas.mass,
-                                gas.h, self.kid, acc)
+                                gas.h, self.kid, acc, exclude=split.exclude)
 
     def energy(self, gas, points=None) -> float:
         """E_pot = 1/2 sum_i m_i phi_i at the current state, for the energy diagnostic.

@@ -71,7 +71,7 @@ def _forces(pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs, use_zeta, leaves,
             visc, acc, du, vsig):
     nl = leaves.shape[0]
     n_chunks = (nl + CHUNK_LEAVES - 1) // CHUNK_LEAVES
-    no_set = np.zeros(1, np.bool_)
+    no_set = np.zeros(1, np.int8)
     for ch in nb.prange(n_chunks):
         cand = np.empty(256, np.int64)
         stack = np.empty(128, np.int64)
@@ -165,10 +165,12 @@ def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel,
                      pr, fbal, zt, inv_h, cs, use_zeta, box, kid, alpha, beta, balsara, visc,
                      acc, du, vsig, in_set):
     """Sum the pair terms of particle i over the particles of the candidate nodes with
-    r_ij < 2 max(h_i, h_j) into acc[i], du[i], vsig[i]. With an in_set mask (longer than
-    1), i is in the set and each pair is summed once: j outside the set, or in it with
-    j > i, also receives its side of the pair (m_i times the bracket, and its du term)
-    added to acc[j], du[j], and pairs with a member j < i are left to j. These are the pair
+    r_ij < 2 max(h_i, h_j) into acc[i], du[i], vsig[i]. With an in_set code array (longer
+    than 1: 0 outside the set, 1 a member, 2 excluded), i is in the set and each pair is
+    summed once: j outside the set, or in it with j > i, also receives its side of the pair
+    (m_i times the bracket, and its du term) added to acc[j], du[j]; pairs with a member
+    j < i are left to j, and pairs with an excluded j are not summed (they belong to a
+    faster level of the Bridge's split, hybrid.bridge). These are the pair
     forces of a subset of particles, equal and opposite to the bit (callers give each work
     item its own acc, du, vsig)."""
     scatter = in_set.shape[0] > 1
@@ -197,8 +199,10 @@ def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel,
             j = perm[kk]
             if beyond and 4.0 * h[j] * h[j] <= d2:
                 break
-            if scatter and j < i and in_set[j]:
-                continue  # a pair of two members: summed (both sides) by the lower index
+            if scatter and in_set[j] != 0 and (j < i or in_set[j] == 2):
+                # a pair of two members: summed (both sides) by the lower index; with an
+                # excluded particle: another level's
+                continue
             dx = periodic_delta(xi - pos[j, 0], box[0])
             dy = periodic_delta(yi - pos[j, 1], box[1])
             dz = periodic_delta(zi - pos[j, 2], box[2])
@@ -399,10 +403,13 @@ def list_work_arrays(n):
 
 
 def hydro_subset_forces(tree, members, pos, vel, mass, h, rho, omega, pressure, cs, divv,
-                        curlv, box, kid, alpha, beta, balsara, visc, acc, du, vsig, zeta=None):
-    """The pair forces of every pair with at least one particle in ``members`` (int array),
-    both sides, written into acc, du (zeroed first) and vsig (the largest pair signal speed,
-    over these pairs, for the members and the particles they touch; 0 elsewhere).
+                        curlv, box, kid, alpha, beta, balsara, visc, acc, du, vsig, zeta=None,
+                        exclude=None):
+    """The pair forces of every pair with at least one particle in ``members`` (int array)
+    and none in ``exclude`` (int array or None), both sides, written into acc, du (zeroed
+    first) and vsig (the largest pair signal speed, over these pairs, for the members and
+    the particles they touch; 0 elsewhere). With ``exclude`` the particles of the faster
+    levels of the Bridge's split: the pairs whose fastest particle is in ``members``.
 
     The same pair terms as hydro_forces, so hydro_forces minus this is the force of the pairs
     with no member (the members' own totals agree with hydro_forces to round-off: a pair of
@@ -411,8 +418,10 @@ def hydro_subset_forces(tree, members, pos, vel, mass, h, rho, omega, pressure, 
     substeps (hybrid.driver)."""
     n = h.shape[0]
     members = np.ascontiguousarray(members, np.int64)
-    in_set = np.zeros(n, np.bool_)
-    in_set[members] = True
+    in_set = np.zeros(n, np.int8)
+    in_set[members] = 1
+    if exclude is not None:
+        in_set[exclude] = 2
     rmax = node_hmax(tree.perm, tree.start, tree.end, tree.left, tree.right, 2.0 * h)
     use_zeta = zeta is not None
     pr, fbal, zt, inv_h = np.empty(n), np.empty(n), np.empty(n), np.empty(n)

@@ -191,37 +191,40 @@ class Hydro(Stage):
     def subset(self, gas, points, split, acc: np.ndarray, du: np.ndarray,
                update: bool = True) -> None:
         """The hydro forces of every pair with at least one of the Bridge's fast particles
-        (``split.members``, int indices), both sides, into acc (N, 3) and du (N,)
+        of a level (``split.members``, int indices) and none of a faster level
+        (``split.exclude``, or None), both sides, into acc (N, 3) and du (N,)
         (hybrid.sph.forces.hydro_subset_forces; the rest of the pairs' force is the full
-        force minus this).
+        force minus the levels' sum).
 
-        With ``update`` the members' h, rho, Omega, div v, curl v (and zeta) and their EOS
-        are first brought to the current positions and u, on the last tree refitted to the
-        current positions (the others keep the values of the last full pass): the
+        With ``update`` the h, rho, Omega, div v, curl v (and zeta) and the EOS of the
+        particles ``split.update`` (the members of every level ending the substep) are first
+        brought to the current positions and u, on the last tree refitted to the current
+        positions (the others keep the values of the last full pass, or their drift): the
         Bridge's coupling substeps. Without it, the state of the last full pass is used."""
         members = split.members
         p = self.p
         if update:
+            summed = split.update
             self._lists_valid = False  # positions and the members' h have moved on
             if self.tree is None or self.tree.perm.shape[0] != gas.n:
                 self.tree = build_tree(gas.pos)
             else:
                 refit_tree(self.tree, gas.pos)
             active = np.zeros(gas.n, np.bool_)
-            active[members] = True
+            active[summed] = True
             compute_density(gas.pos, gas.mass, gas.h, kid=self.kid, n_ngb=p.n_neighbours,
                             hfloor=p.hfloor, hceiling=p.hceiling, law=p.h_law, box=self.box, vel=gas.vel,
                             zeta=gas.zeta if self.self_gravity else None, tree=self.tree,
                             active=active, out=(gas.rho, gas.omega, gas.divv, gas.curlv))
-            self._add_point_mass_zeta(gas, points, members)
-            self.equation_of_state(gas, members)
+            self._add_point_mass_zeta(gas, points, summed)
+            self.equation_of_state(gas, summed)
         vsig = np.empty(gas.n)
         hydro_subset_forces(self.tree, members, gas.pos, gas.vel, gas.mass, gas.h, gas.rho,
                             gas.omega, gas.pressure, self._signal_speed(gas), gas.divv,
                             gas.curlv, self.box,
                             self.kid, float(p.av_alpha), float(p.av_beta), bool(p.balsara),
                             self.visc, acc, du, vsig,
-                            zeta=gas.zeta if self._use_zeta else None)
+                            zeta=gas.zeta if self._use_zeta else None, exclude=split.exclude)
 
     def _signal_speed(self, gas) -> np.ndarray:
         """The sound speed of the viscosity and the signal speed: the EOS's c_s, or with

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import hybrid
+from hybrid.bridge import Bridge
 from hybrid.io.checkpoint import FORMAT_VERSION, read_checkpoint
 from hybrid.nbody import PointMasses
 from hybrid.state import RunState
@@ -40,7 +41,7 @@ def test_checkpoint_round_trip(finished):
     np.testing.assert_array_equal(stages["gravity.tree"]["g_ref"], sim.gravity.g_ref)
     np.testing.assert_array_equal(stages["gravity.point_mass"]["acc"], sim.coupling.acc)
     sp = sim.bridge.state
-    for name in ("fast", "acc_fast", "du_fast", "r_switch"):
+    for name in ("level", "acc_lv", "du_lv", "r_switch"):
         np.testing.assert_array_equal(stages["bridge"][name], getattr(sp, name), err_msg=name)
     assert stages["bridge"]["dt_next"] == sp.dt_next
     assert stages["bridge"]["dt_sub_next"] == sp.dt_sub_next
@@ -51,6 +52,23 @@ def test_checkpoint_round_trip(finished):
     np.testing.assert_array_equal(pm.positions(), sim.points.positions())
     np.testing.assert_array_equal(pm.velocities(), sim.points.velocities())
     np.testing.assert_array_equal(pm.softenings, sim.points.softenings)
+
+
+def test_a_split_saved_before_levels_restores_as_one_level(finished):
+    # checkpoints written before 2026-12-18 hold the fast mask and one fast part
+    sim, path = finished
+    saved = read_checkpoint(path)[3]["bridge"]
+    old = dict(fast=saved["level"] > 0, acc_fast=saved["acc_lv"].sum(axis=0),
+               du_fast=saved["du_lv"].sum(axis=0), r_switch=saved["r_switch"],
+               dt_next=saved["dt_next"], dt_sub_next=saved["dt_sub_next"])
+    bridge = Bridge(sim.scene.timestep, sim.hydro)
+    bridge.restore(old)
+    sp = bridge.state
+    assert sp.n_levels == 1 and sp.level.dtype == np.int8
+    np.testing.assert_array_equal(sp.fast, old["fast"])
+    np.testing.assert_array_equal(sp.acc_lv[0], old["acc_fast"])
+    np.testing.assert_array_equal(sp.du_lv[0], old["du_fast"])
+    assert sp.dt_next == old["dt_next"] and sp.dt_sub_next == old["dt_sub_next"]
 
 
 def test_point_masses_continue_exactly_from_their_bytes():

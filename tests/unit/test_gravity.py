@@ -375,6 +375,34 @@ def test_near_field_gravity_of_a_subset_is_the_switched_pair_sum(kid):
     assert np.abs(acc[members] - full[members]).max() < 1e-12 * np.abs(full).max()
 
 
+def test_near_field_gravity_by_levels_partitions_the_subsets_pairs():
+    # the Bridge's levels (hybrid.bridge): each level's members with the faster levels
+    # excluded; with one radius for all (so that no pair's radius depends on which of its
+    # particles sums it) the levels' sums add up to the whole subset's, and each conserves
+    # momentum
+    rng = np.random.default_rng(8)
+    n = 400
+    pos = rng.normal(size=(n, 3))
+    mass = rng.uniform(0.5, 1.5, n) / n
+    h = rng.uniform(0.05, 0.3, n)
+    members = np.sort(rng.choice(n, 60, replace=False))
+    level = np.zeros(n, np.int8)
+    level[members] = rng.integers(1, 4, members.size)
+    radius = np.where(level > 0, 0.6, 0.0)
+    tree = build_tree(pos)
+    whole = np.zeros((n, 3))
+    subset_near_gravity(tree, members, radius, pos, mass, h, 0, whole)
+    total = np.zeros((n, 3))
+    for lv in (1, 2, 3):
+        acc = np.zeros((n, 3))
+        subset_near_gravity(tree, np.flatnonzero(level == lv), radius, pos, mass, h, 0, acc,
+                            exclude=np.flatnonzero(level > lv))
+        assert np.abs(mass @ acc).max() < 1e-14 * (mass @ np.abs(acc)).max(), lv
+        assert not np.any(acc[level > lv]), lv
+        total += acc
+    assert np.abs(total - whole).max() < 1e-13 * np.abs(whole).max()
+
+
 def test_near_field_gravity_refuses_a_member_without_radius():
     pos = np.random.default_rng(1).normal(size=(50, 3))
     with pytest.raises(ValueError, match="switching radius"):

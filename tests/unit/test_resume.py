@@ -24,6 +24,9 @@ CASES = {
                    COUPLED[2]),
     "coupled-sink": (COUPLED[0], COUPLED[1] + ["accretion.sink=true", "accretion.r_acc=0.3"],
                      COUPLED[2]),
+    # the split's levels of substeps (hybrid.bridge): the levels and the last sums of the
+    # density they drift from follow from the checkpoint's split
+    "coupled-levels": (COUPLED[0], COUPLED[1] + ["timestep.levels=4"], COUPLED[2]),
 }
 
 
@@ -56,6 +59,8 @@ def test_resume_is_bit_for_bit(tmp_path, case):
     row = resumed.measure()
     for k, v in last.items():
         assert row[k] == pytest.approx(v, rel=1e-12, abs=1e-300), k
+    n_levels = []
+    resumed.add_output_callback(lambda sim, row: n_levels.append(sim.bridge.state.n_levels))
     resumed.run()
     assert resumed.t == full.t and resumed.state.steps == full.state.steps
     # the rows, as text: every digit
@@ -67,6 +72,8 @@ def test_resume_is_bit_for_bit(tmp_path, case):
     assert late.sum() >= 4
     if case != "sod":
         assert d["n_fast"][late].max() > 0          # the split is active after the resume
+    if case == "coupled-levels":
+        assert max(n_levels) > 1                    # the split on more than one level
     if case == "coupled-PK":
         assert d["e_fb_cum"][-1] > d["e_fb_cum"][late][0] > 0.0
     if case == "coupled-sink":

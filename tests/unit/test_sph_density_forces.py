@@ -123,7 +123,8 @@ def test_subset_pair_forces_split_the_full_forces(self_gravity):
     full_acc, full_du = gas.acc.copy(), gas.du.copy()
     m = _members(gas)
     acc, du = np.empty_like(gas.acc), np.empty(gas.n)
-    hy.subset(gas, None, SimpleNamespace(members=m), acc, du, update=False)
+    hy.subset(gas, None, SimpleNamespace(members=m, exclude=None, update=None), acc, du,
+              update=False)
     # the members' totals are the full pass's to round-off (pairs of two members are summed
     # once, so in another order than the full pass's; measured ~2e-16 of the largest term)
     np.testing.assert_allclose(acc[m], full_acc[m], rtol=0, atol=1e-14 * np.abs(full_acc).max())
@@ -213,6 +214,36 @@ def test_overlong_lists_fall_back_to_the_walk_then_grow():
     assert hy._count.max() <= hy._row_len, "the second pass used the lists"
 
 
+def test_the_levels_pair_forces_partition_the_subsets_pairs():
+    # the Bridge's levels (hybrid.bridge): F_m, the pairs of level m's particles with no
+    # particle of a faster level, summed over the levels, are the pairs of all the fast
+    # particles, and each F_m conserves momentum
+    gas = _random_gas()
+    hy = Hydro(SPHParams(n_neighbours=64), None, get_units("iau"))
+    hy.compute(gas)
+    m = _members(gas, n_members=60)
+    level = np.zeros(gas.n, np.int8)
+    level[m] = np.random.default_rng(3).integers(1, 4, m.size)
+    acc_all, du_all = np.empty_like(gas.acc), np.empty(gas.n)
+    hy.subset(gas, None, SimpleNamespace(members=m, exclude=None, update=None), acc_all,
+              du_all, update=False)
+    acc_sum, du_sum = np.zeros_like(gas.acc), np.zeros(gas.n)
+    for lv in (1, 2, 3):
+        acc, du = np.empty_like(gas.acc), np.empty(gas.n)
+        view = SimpleNamespace(members=np.flatnonzero(level == lv),
+                               exclude=np.flatnonzero(level > lv), update=None)
+        hy.subset(gas, None, view, acc, du, update=False)
+        force = gas.mass[:, None] * acc
+        assert np.all(np.abs(force.sum(axis=0)) < 1e-13 * np.abs(force).sum(axis=0)), lv
+        # a faster level's particles get nothing from this level's pairs... except their
+        # pairs with it, which are theirs: nothing at all
+        assert not np.any(acc[level > lv]), lv
+        acc_sum += acc
+        du_sum += du
+    np.testing.assert_allclose(acc_sum, acc_all, rtol=0, atol=1e-13 * np.abs(acc_all).max())
+    np.testing.assert_allclose(du_sum, du_all, rtol=0, atol=1e-13 * np.abs(du_all).max())
+
+
 def test_subset_update_refits_and_matches_a_full_pass():
     # after a move, the members' density and forces on the refitted tree equal a full pass
     gas = _random_gas()
@@ -222,7 +253,7 @@ def test_subset_update_refits_and_matches_a_full_pass():
     gas.pos += 0.02 * np.random.default_rng(2).normal(size=gas.pos.shape)
     h_before = gas.h.copy()
     acc, du = np.empty_like(gas.acc), np.empty(gas.n)
-    hy.subset(gas, None, SimpleNamespace(members=m), acc, du)
+    hy.subset(gas, None, SimpleNamespace(members=m, exclude=None, update=m), acc, du)
     others = np.setdiff1d(np.arange(gas.n), m)
     assert np.array_equal(gas.h[others], h_before[others]), "only the members are updated"
     ref = gas.copy()

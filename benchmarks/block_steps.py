@@ -1,0 +1,92 @@
+"""What the Bridge's levels of substeps (timestep.levels, hybrid.bridge: individual
+power-of-two substeps for the fast gas) buy on a state of a run: its checkpoint is continued
+for --t t_unit once per number of levels, and each continuation reports its wall time per
+t_unit, its steps, substeps and fast particles, and its energy error: the change of the
+conserved energy (e_tot + e_acc_cum - e_fb_cum) with E_pot summed directly at both ends
+(hybrid.gravity.direct, so that no walk's potential error enters), and max - min of the
+diagnostics' conserved energy over the stretch, both over |E| at the start.
+
+    python benchmarks/block_steps.py RUN_DIR [--t 10] [--levels 1,4,8] [--fraction F]
+
+A checkpoint may not change physics keys (Simulation.from_checkpoint), so each case's
+timestep.levels (and --fraction's timestep.subcycle_fraction) replaces the Bridge's
+parameter after the checkpoint is read (the split
+then chosen at the first step's end uses it; the first step runs with the checkpoint's).
+One step is taken before the clock starts, so that compiling is not timed. Nothing is
+written to RUN_DIR.
+"""
+import argparse
+import dataclasses
+import statistics
+import tempfile
+import time
+
+import numba
+import numpy as np
+
+import hybrid
+from hybrid.analysis.diagnostics import conserved_energy
+from hybrid.gravity.direct import direct_gravity
+
+
+def _exact_energy(sim) -> float:
+    """The conserved energy with the tree's E_pot replaced by direct summation's."""
+    row = sim.measure()
+    g = sim.gas
+    e = float(conserved_energy(row))
+    if sim.gravity is None:
+        return e
+    _, pot = direct_gravity(g.pos, g.mass, g.h, sim.gravity.kid)
+    return e - sim.gravity.energy(g, sim.points) + 0.5 * float(g.mass @ pot)
+
+
+def continue_with(run_dir: str, levels: int, t: float, **timestep) -> dict:
+    scratch = tempfile.TemporaryDirectory(prefix="block_steps_")
+    sim = hybrid.Simulation.from_checkpoint(run_dir, ["run.t_end=1e5",
+                                                      "output.snapshot_dt=1e4",
+                                                      "output.checkpoint_dt=1e4"],
+                                            out=scratch.name)
+    sim.bridge.p = dataclasses.replace(sim.bridge.p, levels=levels, **timestep)
+    sim.step()   # compiles / loads every kernel; the split it ends with has the levels
+    subs, fast = [], []
+    t0, steps0, e0 = sim.t, sim.state.steps, _exact_energy(sim)
+    rows0 = len(sim.diagnostics["t"])
+    w0 = time.perf_counter()
+    while sim.t < t0 + t * (1 - 1e-12):
+        fast.append(int(np.count_nonzero(sim.bridge.state.level)))
+        sim.step()
+        subs.append(sim.state.n_sub)
+    wall = time.perf_counter() - w0
+    sim.close()
+    e1 = _exact_energy(sim)
+    d = sim.diagnostics
+    ec = np.asarray(conserved_energy({k: v[rows0:] for k, v in d.items()}))
+    out = dict(levels=levels, t0=t0, t1=sim.t, n=sim.gas.n, wall=wall,
+               s_per_t=wall / (sim.t - t0), steps=sim.state.steps - steps0,
+               de_direct=(e1 - e0) / abs(e0), de_range=float(ec.max() - ec.min()) / abs(e0),
+               substeps=statistics.median(subs), fast=statistics.median(fast))
+    scratch.cleanup()
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("run_dir")
+    ap.add_argument("--t", type=float, default=10.0)
+    ap.add_argument("--levels", default="1,4,8")
+    ap.add_argument("--fraction", type=float, default=None,
+                    help="timestep.subcycle_fraction for every case (default: the run's)")
+    a = ap.parse_args()
+    extra = {} if a.fraction is None else {"subcycle_fraction": a.fraction}
+    print(f"{a.run_dir}: {numba.get_num_threads()} threads")
+    for lv in (int(x) for x in a.levels.split(",")):
+        r = continue_with(a.run_dir, lv, a.t, **extra)
+        print(f"levels {r['levels']}: t = {r['t0']:.4g}..{r['t1']:.4g}, N = {r['n']}, "
+              f"{r['wall']:.1f} s ({r['s_per_t']:.3g} s per t_unit), {r['steps']} steps, "
+              f"median {r['substeps']:g} finest substeps and {r['fast']:g} fast per step; "
+              f"conserved E change (E_pot direct) {r['de_direct']:+.2e}, "
+              f"max - min {r['de_range']:.2e} of |E|")
+
+
+if __name__ == "__main__":
+    main()
