@@ -72,6 +72,9 @@ def test_thesis_encounter_low_resolution(scenes_dir):
     ("head-on", ["orbit.periastron=0.3"], 1.5e-3),                              # 5.83e-4
     ("deep", ["orbit.periastron=1.0", "bh.mass=100"], 1e-3),                    # 4.01e-4
     ("bh-inside", ["orbit.periastron=1.0", "orbit.separation=2.0"], 1.5e-3),   # 5.37e-4
+    # the fast gas on levels of substeps (hybrid.bridge), 2026-12-18 at 93f4cec: 5.34e-4
+    ("bh-inside-levels", ["orbit.periastron=1.0", "orbit.separation=2.0",
+                          "timestep.levels=4"], 1.5e-3),
     ("parabolic", ["orbit.eccentricity=1.0"], 7e-5),                            # 2.87e-5
     ("hyperbolic", ["orbit.eccentricity=2.0"], 2e-4),                           # 8.44e-5
     ("tiny-hfloor", ["sph.hfloor=1e-4"], 7e-5),                                 # 2.47e-5
