@@ -7,6 +7,7 @@ conserved energy (e_tot + e_acc_cum - e_fb_cum) with E_pot summed directly at bo
 diagnostics' conserved energy over the stretch, both over |E| at the start.
 
     python benchmarks/block_steps.py RUN_DIR [--t 10] [--levels 1,4,8] [--fraction F]
+    python benchmarks/block_steps.py RUN_DIR --ideal
 
 A checkpoint may not change physics keys (Simulation.from_checkpoint), so each case's
 timestep.levels (and --fraction's timestep.subcycle_fraction) replaces the Bridge's
@@ -69,15 +70,63 @@ def continue_with(run_dir: str, levels: int, t: float, **timestep) -> dict:
     return out
 
 
+def ideal(run_dir: str) -> None:
+    """The ceiling of individual timesteps at the checkpoint's state: each particle's limit
+    as the split sees it (hybrid.bridge.Bridge.split: its SPH limits and the proximity
+    limits, the latter x timestep.substep_factor for the limit of a substep), and the
+    particle updates per t_unit if every particle were updated only on the longest
+    power-of-two fraction of a top step within its limit (a perfect block scheme whose
+    update costs what a particle of a full pass costs), against what the split does now:
+    N full-pass updates per step and the fast particles' updates on every substep."""
+    scratch = tempfile.TemporaryDirectory(prefix="block_steps_")
+    sim = hybrid.Simulation.from_checkpoint(run_dir, ["run.t_end=1e5",
+                                                      "output.snapshot_dt=1e4",
+                                                      "output.checkpoint_dt=1e4"],
+                                            out=scratch.name)
+    sim.step()
+    gas, br, pts = sim.gas, sim.bridge, sim.points
+    p = br.p
+    sph = br.hydro.particle_timesteps(gas, gas.acc + br.coupling.acc)
+    for stage in br.limiters:
+        limit = stage.timesteps(gas, pts)
+        if limit is not None:
+            np.minimum(sph, limit, out=sph)
+    prox = br.coupling.proximity_timesteps(gas, pts) * br.hydro.p.courant * p.proximity_factor
+    step_limit = np.minimum(sph, prox)
+    sub_limit = np.minimum(sph, p.substep_factor * prox)
+    sp = br.state
+    k, _ = br.substeps(sp.dt_next)
+    n_fast = int(np.count_nonzero(sp.level))
+    print(f"{run_dir}: t = {sim.t:.4g}, N = {gas.n}; the split: step {sp.dt_next:.3g}, "
+          f"{k} substeps, {n_fast} fast: {gas.n / sp.dt_next:.3g} full-pass updates and "
+          f"{n_fast * k / sp.dt_next:.3g} fast-particle substep updates per t_unit")
+    q = (0.01, 0.05, 0.1, 0.5)
+    print("  limits, quantiles " + " / ".join(f"{x:g}" for x in q) + ": step "
+          + " / ".join(f"{np.quantile(step_limit, x):.3g}" for x in q) + ", substep "
+          + " / ".join(f"{np.quantile(sub_limit, x):.3g}" for x in q))
+    for name, lim in (("step limits", step_limit), ("substep limits", sub_limit)):
+        for top in (0.25, 1.0):
+            level = np.ceil(np.log2(np.maximum(top / np.minimum(lim, top), 1.0)))
+            print(f"  ideal block steps on the {name}, top step {top:g}: "
+                  f"{(2.0 ** level).sum() / top:.3g} updates per t_unit, "
+                  f"{int(level.max()) + 1} levels")
+    scratch.cleanup()
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("run_dir")
     ap.add_argument("--t", type=float, default=10.0)
     ap.add_argument("--levels", default="1,4,8")
+    ap.add_argument("--ideal", action="store_true",
+                    help="print the ceiling of individual timesteps at the state instead")
     ap.add_argument("--fraction", type=float, default=None,
                     help="timestep.subcycle_fraction for every case (default: the run's)")
     a = ap.parse_args()
     extra = {} if a.fraction is None else {"subcycle_fraction": a.fraction}
+    if a.ideal:
+        ideal(a.run_dir)
+        return
     print(f"{a.run_dir}: {numba.get_num_threads()} threads")
     for lv in (int(x) for x in a.levels.split(",")):
         r = continue_with(a.run_dir, lv, a.t, **extra)

@@ -474,7 +474,7 @@ class Bridge:
         if self._members.size:
             sp = self.state
             for m, stride in enumerate(self._strides):
-                if k % stride == 0:
+                if k % stride == 0 and self._level[m].size:
                     dt = 0.5 * h * stride
                     gas.vel += dt * sp.acc_lv[m]
                     gas.u += dt * sp.du_lv[m]
