@@ -1,7 +1,8 @@
 """What the Bridge's levels of substeps (timestep.levels, hybrid.bridge: individual
 power-of-two substeps for the fast gas) buy on a state of a run: its checkpoint is continued
 for --t t_unit once per number of levels, and each continuation reports its wall time per
-t_unit, its steps, substeps and fast particles, and its energy error: the change of the
+t_unit, its steps, substeps and fast particles, the fast particles' updates per t_unit
+(each on its own level's substeps; the step's planned length), and its energy error: the change of the
 conserved energy (e_tot + e_acc_cum - e_fb_cum) with E_pot summed directly at both ends
 (hybrid.gravity.direct, so that no walk's potential error enters), and max - min of the
 diagnostics' conserved energy over the stretch, both over |E| at the start.
@@ -18,6 +19,7 @@ written to RUN_DIR.
 """
 import argparse
 import dataclasses
+import math
 import statistics
 import tempfile
 import time
@@ -53,8 +55,14 @@ def continue_with(run_dir: str, levels: int, t: float, **timestep) -> dict:
     t0, steps0, e0 = sim.t, sim.state.steps, _exact_energy(sim)
     rows0 = len(sim.diagnostics["t"])
     w0 = time.perf_counter()
+    updates = 0.0   # the fast particles' updates on substeps (each level's own)
     while sim.t < t0 + t * (1 - 1e-12):
-        fast.append(int(np.count_nonzero(sim.bridge.state.level)))
+        sp = sim.bridge.state
+        fast.append(int(np.count_nonzero(sp.level)))
+        big_l = sp.n_levels
+        n_1 = max(1, math.ceil(sp.dt_next / (sp.dt_sub_next * 2 ** (big_l - 1)) * (1 - 1e-12)))
+        counts = np.bincount(sp.level, minlength=big_l + 1)[1:]
+        updates += float((counts * n_1 * 2.0 ** np.arange(big_l)).sum())
         sim.step()
         subs.append(sim.state.n_sub)
     wall = time.perf_counter() - w0
@@ -65,7 +73,8 @@ def continue_with(run_dir: str, levels: int, t: float, **timestep) -> dict:
     out = dict(levels=levels, t0=t0, t1=sim.t, n=sim.gas.n, wall=wall,
                s_per_t=wall / (sim.t - t0), steps=sim.state.steps - steps0,
                de_direct=(e1 - e0) / abs(e0), de_range=float(ec.max() - ec.min()) / abs(e0),
-               substeps=statistics.median(subs), fast=statistics.median(fast))
+               substeps=statistics.median(subs), fast=statistics.median(fast),
+               updates=updates / (sim.t - t0))
     scratch.cleanup()
     return out
 
@@ -132,7 +141,8 @@ def main():
         r = continue_with(a.run_dir, lv, a.t, **extra)
         print(f"levels {r['levels']}: t = {r['t0']:.4g}..{r['t1']:.4g}, N = {r['n']}, "
               f"{r['wall']:.1f} s ({r['s_per_t']:.3g} s per t_unit), {r['steps']} steps, "
-              f"median {r['substeps']:g} finest substeps and {r['fast']:g} fast per step; "
+              f"median {r['substeps']:g} finest substeps and {r['fast']:g} fast per step, "
+              f"{r['updates']:.3g} fast-particle updates per t_unit; "
               f"conserved E change (E_pot direct) {r['de_direct']:+.2e}, "
               f"max - min {r['de_range']:.2e} of |E|")
 
