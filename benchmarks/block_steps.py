@@ -8,6 +8,7 @@ conserved energy (e_tot + e_acc_cum - e_fb_cum) with E_pot summed directly at bo
 diagnostics' conserved energy over the stretch, both over |E| at the start.
 
     python benchmarks/block_steps.py RUN_DIR [--t 10] [--levels 1,4,8] [--fraction F]
+        [--fast-cost C]
     python benchmarks/block_steps.py RUN_DIR --ideal
 
 A checkpoint may not change physics keys (Simulation.from_checkpoint), so each case's
@@ -28,6 +29,7 @@ import numba
 import numpy as np
 
 import hybrid
+import hybrid.bridge
 from hybrid.analysis.diagnostics import conserved_energy
 from hybrid.gravity.direct import direct_gravity
 
@@ -127,12 +129,17 @@ def main():
     ap.add_argument("run_dir")
     ap.add_argument("--t", type=float, default=10.0)
     ap.add_argument("--levels", default="1,4,8")
+    ap.add_argument("--fast-cost", type=float, default=None,
+                    help="hybrid.bridge.FAST_COST for every case (the split's estimate of a "
+                         "fast particle's substep in full-pass updates; default: the code's)")
     ap.add_argument("--ideal", action="store_true",
                     help="print the ceiling of individual timesteps at the state instead")
     ap.add_argument("--fraction", type=float, default=None,
                     help="timestep.subcycle_fraction for every case (default: the run's)")
     a = ap.parse_args()
     extra = {} if a.fraction is None else {"subcycle_fraction": a.fraction}
+    if a.fast_cost is not None:
+        hybrid.bridge.FAST_COST = a.fast_cost
     if a.ideal:
         ideal(a.run_dir)
         return
