@@ -59,8 +59,9 @@ FAST_COST = 0.8
 # (the per-particle terms, the tree's bounds, the work items' arrays): about this many
 # full-pass particle updates per particle of the gas. Used to choose how many levels to use.
 # `python benchmarks/subset_cost.py RUN_DIR` on the thesis_sink states at N = 2000, t = 50
-# and 125 (one thread, 2026-12-18, the kernels of 93f4cec): 0.010 and 0.016 N (and 1.5-1.7 full-pass
-# updates for each fast particle there, against FAST_COST's 0.8 of the t = 60 state above).
+# and 125 (one thread, 2026-12-18, the kernels of 93f4cec): 0.010 and 0.016 N (and 1.5-1.7
+# full-pass updates for each fast particle there, against FAST_COST's 0.8 of the t = 60
+# state above).
 LEVEL_CALL_COST = 0.01
 # Saitoh & Makino (2009): with timestep.levels > 1 no particle's limit exceeds this times the
 # shortest of its neighbours' (hybrid.sph.limiter)
