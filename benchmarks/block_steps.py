@@ -2,10 +2,10 @@
 power-of-two substeps for the fast gas) buy on a state of a run: its checkpoint is continued
 for --t t_unit once per number of levels, and each continuation reports its wall time per
 t_unit, its steps, substeps and fast particles, the fast particles' updates per t_unit
-(each on its own level's substeps; the step's planned length), and its energy error: the change of the
-conserved energy (e_tot + e_acc_cum - e_fb_cum) with E_pot summed directly at both ends
-(hybrid.gravity.direct, so that no walk's potential error enters), and max - min of the
-diagnostics' conserved energy over the stretch, both over |E| at the start.
+(each on its own level's substeps; the step's planned length), and its energy error: the
+change of the conserved energy (e_tot + e_acc_cum - e_fb_cum) with E_pot summed directly at
+both ends (hybrid.gravity.direct, so that no walk's potential error enters), and max - min
+of the diagnostics' conserved energy over the stretch, both over |E| at the start.
 
     python benchmarks/block_steps.py RUN_DIR [--t 10] [--levels 1,4,8] [--fraction F]
         [--fast-cost C]
