@@ -35,6 +35,10 @@ def _run(threads, scene, sets):
     # gas around it takes the coupling substeps (serial pair sums of the fast particles)
     ("thesis", ["star.n_particles=300", "orbit.periastron=1.0", "orbit.separation=2.0",
                 "run.t_end=0.3", "output.diagnostics_dt=0.1"]),
+    # the same on the split's levels of substeps (hybrid.bridge; the limiter, the levels'
+    # excluded pairs): up to 3 levels, more than one in 37 of its 60 steps (2026-12-18)
+    ("thesis", ["star.n_particles=300", "orbit.periastron=1.0", "orbit.separation=2.0",
+                "run.t_end=0.3", "output.diagnostics_dt=0.1", "timestep.levels=4"]),
 ])
 def test_one_vs_two_threads(scenes_dir, name, sets):
     scene = scenes_dir / f"{name}.toml"
