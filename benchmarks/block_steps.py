@@ -20,7 +20,6 @@ written to RUN_DIR.
 """
 import argparse
 import dataclasses
-import math
 import statistics
 import tempfile
 import time
@@ -30,19 +29,7 @@ import numpy as np
 
 import hybrid
 import hybrid.bridge
-from hybrid.analysis.diagnostics import conserved_energy
-from hybrid.gravity.direct import direct_gravity
-
-
-def _exact_energy(sim) -> float:
-    """The conserved energy with the tree's E_pot replaced by direct summation's."""
-    row = sim.measure()
-    g = sim.gas
-    e = float(conserved_energy(row))
-    if sim.gravity is None:
-        return e
-    _, pot = direct_gravity(g.pos, g.mass, g.h, sim.gravity.kid)
-    return e - sim.gravity.energy(g, sim.points) + 0.5 * float(g.mass @ pot)
+from hybrid.analysis.diagnostics import conserved_energy, conserved_energy_direct
 
 
 def continue_with(run_dir: str, levels: int, t: float, **timestep) -> dict:
@@ -54,7 +41,7 @@ def continue_with(run_dir: str, levels: int, t: float, **timestep) -> dict:
     sim.bridge.p = dataclasses.replace(sim.bridge.p, levels=levels, **timestep)
     sim.step()   # compiles / loads every kernel; the split it ends with has the levels
     subs, fast = [], []
-    t0, steps0, e0 = sim.t, sim.state.steps, _exact_energy(sim)
+    t0, steps0, e0 = sim.t, sim.state.steps, conserved_energy_direct(sim)
     rows0 = len(sim.diagnostics["t"])
     w0 = time.perf_counter()
     updates = 0.0   # the fast particles' updates on substeps (each level's own)
@@ -62,14 +49,14 @@ def continue_with(run_dir: str, levels: int, t: float, **timestep) -> dict:
         sp = sim.bridge.state
         fast.append(int(np.count_nonzero(sp.level)))
         big_l = sp.n_levels
-        n_1 = max(1, math.ceil(sp.dt_next / (sp.dt_sub_next * 2 ** (big_l - 1)) * (1 - 1e-12)))
+        k, strides = hybrid.bridge.Bridge.substep_plan(sp.dt_next, sp.dt_sub_next, big_l)
         counts = np.bincount(sp.level, minlength=big_l + 1)[1:]
-        updates += float((counts * n_1 * 2.0 ** np.arange(big_l)).sum())
+        updates += float((counts * k / np.array(strides)).sum())
         sim.step()
         subs.append(sim.state.n_sub)
     wall = time.perf_counter() - w0
     sim.close()
-    e1 = _exact_energy(sim)
+    e1 = conserved_energy_direct(sim)
     d = sim.diagnostics
     ec = np.asarray(conserved_energy({k: v[rows0:] for k, v in d.items()}))
     out = dict(levels=levels, t0=t0, t1=sim.t, n=sim.gas.n, wall=wall,

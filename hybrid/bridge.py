@@ -377,8 +377,8 @@ class Bridge:
                 sp.r_switch[members] = (2.0 * gas.h[members] + sp.dt_next
                                         * np.sqrt((v_rel * v_rel).sum(axis=1)))
             self._evaluate(gas, points, 1, sp.acc_lv, sp.du_lv, update=False)
-            gas.acc -= sp.acc_lv.sum(axis=0) if n_levels > 1 else sp.acc_lv[0]
-            gas.du -= sp.du_lv.sum(axis=0) if n_levels > 1 else sp.du_lv[0]
+            gas.acc -= sp.acc_fast
+            gas.du -= sp.du_fast
 
     @staticmethod
     def _levels(dt: float, d_sub: float, d_own: np.ndarray, levels: int, n: int):
@@ -402,15 +402,22 @@ class Bridge:
                 best = (work, big_l, lv.astype(np.int8))
         return best[1], best[2]
 
+    @staticmethod
+    def substep_plan(dt: float, dt_sub: float, n_levels: int) -> tuple[int, tuple[int, ...]]:
+        """(K, strides) for a step of dt on n_levels levels whose finest substep may be at
+        most dt_sub: K finest substeps, and level m's substep is strides[m - 1] of them
+        (strides[-1] = 1)."""
+        n_1 = max(1, math.ceil(dt / (dt_sub * 2 ** (n_levels - 1)) * (1 - 1e-12)))
+        return (n_1 * 2 ** (n_levels - 1),
+                tuple(2 ** (n_levels - m) for m in range(1, n_levels + 1)))
+
     def substeps(self, dt: float) -> tuple[int, tuple[int, ...]]:
-        """(K, strides) for a step of dt (the planned one, or shorter to land on an output
-        time): K finest substeps, no longer than the split's finest limit, and level m's
-        substep is strides[m - 1] of them (strides[-1] = 1)."""
+        """The plan of the step about to be taken, of dt (the planned one, or shorter to
+        land on an output time): substep_plan with the split's levels and finest limit,
+        kept for the step's kicks and substeps."""
         sp = self.state
-        big_l = sp.n_levels
-        n_1 = max(1, math.ceil(dt / (sp.dt_sub_next * 2 ** (big_l - 1)) * (1 - 1e-12)))
-        self._strides = tuple(2 ** (big_l - m) for m in range(1, big_l + 1))
-        return n_1 * 2 ** (big_l - 1), self._strides
+        k, self._strides = self.substep_plan(dt, sp.dt_sub_next, sp.n_levels)
+        return k, self._strides
 
     def _set_levels(self) -> None:
         sp = self.state
@@ -531,7 +538,6 @@ class Bridge:
             big_l = len(self._level)
             fast_acc, fast_du = np.empty((big_l,) + gas.acc.shape), np.empty((big_l, gas.n))
             self._evaluate(gas, points, 1, fast_acc, fast_du, update=False)
-            if big_l == 1:
-                return gas.acc - fast_acc[0], gas.du - fast_du[0]
+            # (a sum over one level is that level's array to the bit)
             return gas.acc - fast_acc.sum(axis=0), gas.du - fast_du.sum(axis=0)
         return gas.acc.copy(), gas.du.copy()

@@ -21,8 +21,7 @@ import time
 import numpy as np
 
 import hybrid
-from hybrid.analysis.diagnostics import conserved_energy
-from hybrid.gravity.direct import direct_gravity
+from hybrid.analysis.diagnostics import conserved_energy_direct
 
 CASES = ("geometric theta 0.5=opening=geometric;theta=0.5",
          "relative alpha 3e-4=opening=relative;alpha=3e-4")
@@ -35,16 +34,6 @@ def _case(text):
         k, _, v = item.partition("=")
         out[k.removeprefix("gravity.")] = v
     return name, out
-
-
-def _exact_energy(sim) -> float:
-    """The conserved energy (e_tot + e_acc_cum - e_fb_cum) with the tree's E_pot replaced
-    by direct summation's."""
-    row = sim.measure()
-    g = sim.gas
-    _, pot = direct_gravity(g.pos, g.mass, g.h, sim.gravity.kid)
-    return (float(conserved_energy(row)) - sim.gravity.energy(g, sim.points)
-            + 0.5 * float(g.mass @ pot))
 
 
 def main():
@@ -62,11 +51,11 @@ def main():
         typed = {k: type(getattr(p, k))(v) for k, v in keys.items()}
         sim.gravity.p = dataclasses.replace(p, **typed)
         t0, steps0 = sim.t, sim.state.steps
-        e0 = _exact_energy(sim)
+        e0 = conserved_energy_direct(sim)
         w0 = time.perf_counter()
         sim.run(t0 + a.t)
         wall = time.perf_counter() - w0
-        e1 = _exact_energy(sim)
+        e1 = conserved_energy_direct(sim)
         print(f"{name}: t = {t0:g}..{sim.t:g}, N = {sim.gas.n}, conserved E change with E_pot direct "
               f"{(e1 - e0) / abs(e0):+.3e} of |E|, {sim.state.steps - steps0} steps, "
               f"{wall:.1f} s")

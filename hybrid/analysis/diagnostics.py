@@ -78,6 +78,21 @@ def diagnostics_row(run, points=None, stages=(), coupling=None, split=None) -> d
     return row
 
 
+def conserved_energy_direct(sim) -> float:
+    """The conserved energy of ``sim``'s current state (e_tot + e_acc_cum - e_fb_cum) with
+    the self-gravity's E_pot summed directly (hybrid.gravity.direct) instead of taken from a
+    walk, so that a change of it between two states is the dynamics' error and not a
+    walk's potential error (the accuracy benchmarks continue a checkpoint and compare)."""
+    from hybrid.gravity.direct import direct_gravity
+
+    e = float(conserved_energy(sim.measure()))
+    if sim.gravity is None:
+        return e
+    g = sim.gas
+    _, pot = direct_gravity(g.pos, g.mass, g.h, sim.gravity.kid)
+    return e - sim.gravity.energy(g, sim.points) + 0.5 * float(g.mass @ pot)
+
+
 def conserved_energy(d: dict) -> np.ndarray:
     """e_tot + e_acc_cum - e_fb_cum of diagnostics columns ``d``: what a run conserves, the
     energy with the ledgers of what the sink took out and the feedback put in
