@@ -35,7 +35,7 @@ import numpy as np
 from hybrid.kernels import dphi_dh, dw_unit, kernel_dwdr, kernel_w_dwdr_dwdh, w_unit
 from hybrid.tree.kdtree import build_tree
 from hybrid.tree.neighbours import (CHUNK_LEAVES, gather, leaf_nodes, periodic_delta,
-                                    point_node_dist2)
+                                    stage_candidates, stage_capacity, staged_dist2)
 
 __all__ = ["compute_density", "h_from_density", "point_mass_zeta", "h_log_slope", "H_LAWS",
            "DensityError"]
@@ -152,17 +152,6 @@ def _solve_h(h0, mi, rb, mb, m, c, hmax, kid, tol, limited, d, inv_a):
     return hi, False, -1.0, 0.0
 
 
-@nb.njit(cache=True)
-def _grow(rb, mb, jb):
-    """Twice-larger copies of the per-chunk neighbour buffers."""
-    n = rb.shape[0]
-    rb2, mb2, jb2 = np.empty(2 * n), np.empty(2 * n), np.empty(2 * n, np.int64)
-    rb2[:n] = rb
-    mb2[:n] = mb
-    jb2[:n] = jb
-    return rb2, mb2, jb2
-
-
 @nb.njit(cache=True, parallel=True)
 def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, left, right,
                   lo, hi, box, kid, n_ngb, hfloor, hceiling, limited, rho, omega, divv,
@@ -183,6 +172,9 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
         rb = np.empty(512)
         mb = np.empty(512)
         jb = np.empty(512, np.int64)
+        bpos = np.empty((3, 512))
+        bidx = np.empty(512, np.int64)
+        d2 = np.empty(512)
         for li in range(ch * CHUNK_LEAVES, min(nl, (ch + 1) * CHUNK_LEAVES)):
             leaf = leaves[li]
             reach = 0.0
@@ -196,36 +188,30 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
             # grow (reassign) the buffers: with the reassignment inside those loops (almost
             # never taken) the distance tests ran ~2x slower (measured,
             # docs/log/2026-12-14-performance.md)
-            n_cand = 0
-            for q in range(nc):
-                n_cand += end[cand[q]] - start[cand[q]]
-            while n_cand > rb.shape[0]:
-                rb, mb, jb = _grow(rb, mb, jb)
+            n_cand = stage_capacity(cand, nc, start, end)
+            if n_cand > rb.shape[0]:
+                size = max(n_cand, 2 * rb.shape[0])
+                rb, mb, jb = np.empty(size), np.empty(size), np.empty(size, np.int64)
+                bpos, bidx, d2 = np.empty((3, size)), np.empty(size, np.int64), np.empty(size)
+            n_st, wrap = stage_candidates(leaf, reach, cand, nc, pos, perm, start, end, lo,
+                                          hi, box, bpos, bidx)
             for k in range(start[leaf], end[leaf]):
                 i = perm[k]
                 if not pending[i]:
                     continue
                 x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
                 s2 = search[i] * search[i]
+                staged_dist2(x, y, z, bpos, n_st, wrap, box, d2)
                 m = 0
-                for q in range(nc):
-                    node = cand[q]
-                    if point_node_dist2(x, y, z, lo, hi, node, box) >= s2:
-                        continue
-                    for kk in range(start[node], end[node]):
-                        j = perm[kk]
-                        dx = periodic_delta(pos[j, 0] - x, box[0])
-                        dy = periodic_delta(pos[j, 1] - y, box[1])
-                        dz = periodic_delta(pos[j, 2] - z, box[2])
-                        r2 = dx * dx + dy * dy + dz * dz
-                        # written always, kept when inside: no unpredictable branch (about
-                        # a quarter of the candidates are inside)
-                        rb[m] = r2
-                        jb[m] = j
-                        m += r2 < s2
+                for p in range(n_st):
+                    # written always, kept when inside: no unpredictable branch (about a
+                    # third of the staged candidates are inside)
+                    rb[m] = d2[p]
+                    jb[m] = p
+                    m += d2[p] < s2
                 for q in range(m):
                     rb[q] = math.sqrt(rb[q])
-                    mb[q] = mass[jb[q]]
+                    mb[q] = mass[bidx[jb[q]]]
                 hmax = 0.5 * search[i]
                 hs, conv, r_s, d_s = _solve_h(h[i], mass[i], rb, mb, m, c, hmax, kid, tol,
                                               limited, hfloor, inv_a)
@@ -263,7 +249,7 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                         continue
                     if want_lists:
                         if n_row < rows.shape[1]:
-                            rows[i, n_row] = jb[q]
+                            rows[i, n_row] = bidx[jb[q]]
                         n_row += 1
                     if resum:
                         w, dwdr, dwdh = kernel_w_dwdr_dwdh(r, hs, kid)
@@ -273,10 +259,15 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                         dwdr = kernel_dwdr(r, hs, kid)
                     if want_zeta:
                         zs += mb[q] * dphi_dh(r, hs, kid)
-                    j = jb[q]
-                    dx = periodic_delta(x - pos[j, 0], box[0])
-                    dy = periodic_delta(y - pos[j, 1], box[1])
-                    dz = periodic_delta(z - pos[j, 2], box[2])
+                    p = jb[q]
+                    j = bidx[p]
+                    dx = x - bpos[0, p]
+                    dy = y - bpos[1, p]
+                    dz = z - bpos[2, p]
+                    if wrap:
+                        dx = periodic_delta(dx, box[0])
+                        dy = periodic_delta(dy, box[1])
+                        dz = periodic_delta(dz, box[2])
                     vx = vel[i, 0] - vel[j, 0]
                     vy = vel[i, 1] - vel[j, 1]
                     vz = vel[i, 2] - vel[j, 2]

@@ -27,7 +27,8 @@ import numpy as np
 from hybrid.tree.kdtree import Tree, node_hmax
 
 __all__ = ["neighbour_lists", "periodic_delta", "point_node_dist2", "leaf_candidates",
-           "box_candidates", "gather", "gather_box", "leaf_nodes", "CHUNK_LEAVES"]
+           "box_candidates", "gather", "gather_box", "leaf_nodes", "CHUNK_LEAVES",
+           "stage_candidates", "stage_capacity", "staged_dist2"]
 
 # Leaves per parallel work item: buffers are allocated once per chunk, not per leaf.
 CHUNK_LEAVES = 32
@@ -132,6 +133,111 @@ def gather(leaf, reach, symmetric, rmax_node, left, right, lo, hi, box, cand, st
     c, w = _leaf_box(leaf, lo, hi)
     return gather_box(c, w, reach, symmetric, rmax_node, left, right, lo, hi, box, cand,
                       stack)
+
+
+@nb.njit(cache=True, inline="always")
+def _image_shift(d, period):
+    """The multiple of the period (0 or +-period) that brings the separation d within half a
+    period of 0 (period 0: open, no shift)."""
+    if period > 0.0:
+        if d > 0.5 * period:
+            return period
+        if d < -0.5 * period:
+            return -period
+    return 0.0
+
+
+@nb.njit(cache=True)
+def stage_capacity(cand, nc, start, end):
+    """How many particles the candidate nodes cand[:nc] hold (the staging buffer's need)."""
+    n = 0
+    for q in range(nc):
+        n += end[cand[q]] - start[cand[q]]
+    return n
+
+
+@nb.njit(cache=True, inline="always")
+def stage_candidates(leaf, reach, cand, nc, pos, perm, start, end, lo, hi, box, bpos, bidx):
+    """Copy the particles of one leaf's candidate nodes (``gather``) that lie within reach of
+    the leaf's box into contiguous buffers: bpos (3, >= n) their positions, bidx (>= n)
+    their indices, in the candidates' order. Returns (n, wrap).
+
+    wrap False: each node's particles are shifted by the one period image that puts the
+    node's centre nearest the leaf's, and that is every pair's minimum image within reach
+    (along every periodic axis the two boxes' half-widths plus reach are under half a period:
+    a pair closer than reach in the shifted coordinates is then closer than in any other
+    image, and no pair within reach is missed). wrap True (kernels near half the box): no
+    shift, and the callers take the minimum image per pair (periodic_delta).
+
+    The per-particle distance tests then run over one short contiguous array (no index
+    gather, no per-node test, no per-pair minimum image): the density pass's search 360 ->
+    ~130 ms on Sedov 97k (cubic, 58 neighbours, one thread, 2026-12-18). Open boxes: shift 0,
+    every coordinate the particle's own, so distances are those of pos to the bit."""
+    lcx = 0.5 * (lo[leaf, 0] + hi[leaf, 0])
+    lcy = 0.5 * (lo[leaf, 1] + hi[leaf, 1])
+    lcz = 0.5 * (lo[leaf, 2] + hi[leaf, 2])
+    lwx = 0.5 * (hi[leaf, 0] - lo[leaf, 0])
+    lwy = 0.5 * (hi[leaf, 1] - lo[leaf, 1])
+    lwz = 0.5 * (hi[leaf, 2] - lo[leaf, 2])
+    wrap = False
+    for q in range(nc):
+        node = cand[q]
+        if ((box[0] > 0.0 and lwx + 0.5 * (hi[node, 0] - lo[node, 0]) + reach >= 0.5 * box[0])
+                or (box[1] > 0.0
+                    and lwy + 0.5 * (hi[node, 1] - lo[node, 1]) + reach >= 0.5 * box[1])
+                or (box[2] > 0.0
+                    and lwz + 0.5 * (hi[node, 2] - lo[node, 2]) + reach >= 0.5 * box[2])):
+            wrap = True
+    r2 = reach * reach
+    m = 0
+    for q in range(nc):
+        node = cand[q]
+        sx = sy = sz = 0.0
+        if not wrap:
+            sx = _image_shift(0.5 * (lo[node, 0] + hi[node, 0]) - lcx, box[0])
+            sy = _image_shift(0.5 * (lo[node, 1] + hi[node, 1]) - lcy, box[1])
+            sz = _image_shift(0.5 * (lo[node, 2] + hi[node, 2]) - lcz, box[2])
+        for kk in range(start[node], end[node]):
+            j = perm[kk]
+            x = pos[j, 0] - sx
+            y = pos[j, 1] - sy
+            z = pos[j, 2] - sz
+            dx = x - lcx
+            dy = y - lcy
+            dz = z - lcz
+            if wrap:
+                dx = periodic_delta(dx, box[0])
+                dy = periodic_delta(dy, box[1])
+                dz = periodic_delta(dz, box[2])
+            gx = max(abs(dx) - lwx, 0.0)
+            gy = max(abs(dy) - lwy, 0.0)
+            gz = max(abs(dz) - lwz, 0.0)
+            # written always, kept when within reach of the leaf: no unpredictable branch
+            bpos[0, m] = x
+            bpos[1, m] = y
+            bpos[2, m] = z
+            bidx[m] = j
+            m += gx * gx + gy * gy + gz * gz < r2
+    return m, wrap
+
+
+@nb.njit(cache=True, inline="always")
+def staged_dist2(x, y, z, bpos, m, wrap, box, out):
+    """out[:m] = squared distances from (x, y, z) to the staged particles (stage_candidates;
+    minimum image per pair when wrap). One loop over contiguous arrays, which the compiler
+    vectorises when wrap is False."""
+    if wrap:
+        for p in range(m):
+            dx = periodic_delta(bpos[0, p] - x, box[0])
+            dy = periodic_delta(bpos[1, p] - y, box[1])
+            dz = periodic_delta(bpos[2, p] - z, box[2])
+            out[p] = dx * dx + dy * dy + dz * dz
+    else:
+        for p in range(m):
+            dx = bpos[0, p] - x
+            dy = bpos[1, p] - y
+            dz = bpos[2, p] - z
+            out[p] = dx * dx + dy * dy + dz * dz
 
 
 def leaf_nodes(tree: Tree) -> np.ndarray:

@@ -310,3 +310,33 @@ def test_predicted_density_follows_the_continuity_equation():
                            rtol=1e-12)
         errors.append(np.median(err))
     assert errors[0] / errors[1] > 3.0, "the drift's error is second order in tau"
+
+
+@pytest.mark.parametrize("n, n_ngb, lx", [(3000, 40, 1.0), (1000, 40, 0.45)])
+def test_periodic_density_and_lists_match_brute_force_minimum_image(n, n_ngb, lx):
+    # the density pass stages each leaf's candidates with one period shift per node
+    # (hybrid.tree.neighbours.stage_candidates) and takes the minimum image per pair only
+    # when boxes plus reach come near half a period: the first case (kernels ~0.1 of the
+    # box) is mostly the former, the second (a narrow x period, 2h ~ 0.4 of it) the latter
+    from hybrid.kernels import kernel_w_np
+    rng = np.random.default_rng(11)
+    box = np.array([lx, 1.0, 1.0])
+    # clustered along y so that leaves (and h) differ in size across the box
+    pos = (rng.random((n, 3)) - 0.5) * box
+    pos[:, 1] = 0.5 * np.tanh(3.0 * pos[:, 1]) / np.tanh(1.5)
+    pos -= box * np.floor(pos / box + 0.5)
+    mass = rng.uniform(0.5, 1.5, n) / n
+    h = np.full(n, 0.1)
+    rows, count = np.empty((n, 400), np.int32), np.empty(n, np.int32)
+    rho, *_ = compute_density(pos, mass, h, kid=KID, n_ngb=n_ngb, box=box, lists=(rows, count))
+    d = pos[:, None, :] - pos[None, :, :]
+    d -= box * np.round(d / box)
+    r = np.linalg.norm(d, axis=2)
+    assert 2.0 * h.max() < 0.5 * lx  # one image of each pair within the kernel
+    for i in range(n):
+        inside = r[i] < 2.0 * h[i]
+        expected = np.flatnonzero(inside & (np.arange(n) != i))
+        assert count[i] == expected.size
+        assert np.array_equal(np.sort(rows[i, :count[i]]), expected)
+        rho_i = np.sum(mass[inside] * kernel_w_np(r[i, inside], h[i], KID))
+        assert rho[i] == pytest.approx(rho_i, rel=1e-12)
