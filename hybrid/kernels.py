@@ -55,34 +55,33 @@ MIN_NEIGHBOURS = {"wendland_c4": 4.0 * math.pi / 3.0 * _SIGMA_WC4,
 
 @nb.njit(cache=True, inline="always")
 def w_unit(s: float, kid: int) -> float:
-    """Normalised kernel on unit support: W = w_unit(r / H) / H^3, H = 2h."""
-    if s >= 1.0:
-        return 0.0
+    """Normalised kernel on unit support: W = w_unit(r / H) / H^3, H = 2h.
+
+    Branch-free (0 for s >= 1 through max(1 - s, 0); the cubic spline as
+    2 [(1 - s)_+^3 - 4 (1/2 - s)_+^3], Monaghan 1992 eq. 2.6's two pieces in one): a
+    neighbour loop's s falls on either side of 1/2 and 1 at random, and the mispredicted
+    branches cost more than the arithmetic (the density pass's h solution, Sedov 97k)."""
     if kid == 0:
-        t = 1.0 - s
+        t = max(1.0 - s, 0.0)
         t2 = t * t
         return _SIGMA_WC4 * t2 * t2 * t2 * (1.0 + 6.0 * s + 35.0 / 3.0 * s * s)
-    if s < 0.5:
-        return _SIGMA_M4 * (1.0 - 6.0 * s * s + 6.0 * s * s * s)
-    t = 1.0 - s
-    return _SIGMA_M4 * 2.0 * t * t * t
+    a = max(1.0 - s, 0.0)
+    b = max(0.5 - s, 0.0)
+    return _SIGMA_M4 * 2.0 * (a * a * a - 4.0 * b * b * b)
 
 
 @nb.njit(cache=True, inline="always")
 def dw_unit(s: float, kid: int) -> float:
-    """d w_unit / d s."""
-    if s >= 1.0:
-        return 0.0
+    """d w_unit / d s (branch-free, as w_unit)."""
     if kid == 0:
-        t = 1.0 - s
+        t = max(1.0 - s, 0.0)
         t2 = t * t
         t5 = t2 * t2 * t
         # d/ds [(1-s)^6 (1 + 6s + 35/3 s^2)] = -56/3 s (1-s)^5 (1 + 5 s)
         return _SIGMA_WC4 * (-56.0 / 3.0) * s * t5 * (1.0 + 5.0 * s)
-    if s < 0.5:
-        return _SIGMA_M4 * (-12.0 * s + 18.0 * s * s)
-    t = 1.0 - s
-    return _SIGMA_M4 * (-6.0 * t * t)
+    a = max(1.0 - s, 0.0)
+    b = max(0.5 - s, 0.0)
+    return _SIGMA_M4 * 6.0 * (4.0 * b * b - a * a)
 
 
 @nb.njit(cache=True, inline="always")

@@ -122,9 +122,8 @@ def _solve_h(h0, mi, rb, mb, m, c, hmax, kid, tol, limited, d, inv_a):
         sw, ssdw = 0.0, 0.0
         for q in range(m):
             sq = rb[q] * inv_big_h
-            if sq < 1.0:
-                sw += mb[q] * w_unit(sq, kid)
-                ssdw += mb[q] * sq * dw_unit(sq, kid)
+            sw += mb[q] * w_unit(sq, kid)   # 0 beyond the support: no branch
+            ssdw += mb[q] * sq * dw_unit(sq, kid)
         inv_h3 = inv_big_h * inv_big_h * inv_big_h
         r_s = sw * inv_h3
         d_s = -(3.0 * r_s + ssdw * inv_h3) / hi
@@ -173,6 +172,7 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
         mb = np.empty(512)
         jb = np.empty(512, np.int64)
         bpos = np.empty((3, 512))
+        bsh = np.empty((3, 512))
         bidx = np.empty(512, np.int64)
         d2 = np.empty(512)
         for li in range(ch * CHUNK_LEAVES, min(nl, (ch + 1) * CHUNK_LEAVES)):
@@ -192,16 +192,17 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
             if n_cand > rb.shape[0]:
                 size = max(n_cand, 2 * rb.shape[0])
                 rb, mb, jb = np.empty(size), np.empty(size), np.empty(size, np.int64)
-                bpos, bidx, d2 = np.empty((3, size)), np.empty(size, np.int64), np.empty(size)
+                bpos, bsh = np.empty((3, size)), np.empty((3, size))
+                bidx, d2 = np.empty(size, np.int64), np.empty(size)
             n_st, wrap = stage_candidates(leaf, reach, cand, nc, pos, perm, start, end, lo,
-                                          hi, box, bpos, bidx)
+                                          hi, box, bpos, bsh, bidx)
             for k in range(start[leaf], end[leaf]):
                 i = perm[k]
                 if not pending[i]:
                     continue
                 x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
                 s2 = search[i] * search[i]
-                staged_dist2(x, y, z, bpos, n_st, wrap, box, d2)
+                staged_dist2(x, y, z, bpos, bsh, n_st, wrap, box, d2)
                 m = 0
                 for p in range(n_st):
                     # written always, kept when inside: no unpredictable branch (about a
@@ -234,23 +235,31 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                 resum = clamped or r_s < 0.0
                 if resum:
                     r_s, d_s = 0.0, 0.0
+                # the neighbours inside 2h (r > 0), compacted without branches: which of
+                # the staged candidates are inside is a coin toss per pair, and a
+                # mispredicted branch in the loop below cost more than the copy
+                two_h = 2.0 * hs
+                n_in = 0
+                m_self = 0.0  # the mass at r = 0: i itself (and any particle on top of it)
+                for q in range(m):
+                    r = rb[q]
+                    m_self += mb[q] * (r == 0.0)
+                    rb[n_in] = r
+                    mb[n_in] = mb[q]
+                    jb[n_in] = jb[q]
+                    n_in += (r < two_h) & (r > 0.0)
+                if want_lists:
+                    for q in range(min(n_in, rows.shape[1])):
+                        rows[i, q] = bidx[jb[q]]
+                    count[i] = n_in
+                if resum:
+                    w, _, dwdh = kernel_w_dwdr_dwdh(0.0, hs, kid)
+                    r_s, d_s = m_self * w, m_self * dwdh
                 dv = 0.0
                 cx = cy = cz = 0.0
                 zs = 0.0
-                two_h = 2.0 * hs
-                n_row = 0
-                for q in range(m):
+                for q in range(n_in):
                     r = rb[q]
-                    if r >= two_h or r == 0.0:
-                        if resum and r == 0.0:
-                            w, _, dwdh = kernel_w_dwdr_dwdh(0.0, hs, kid)
-                            r_s += mb[q] * w
-                            d_s += mb[q] * dwdh
-                        continue
-                    if want_lists:
-                        if n_row < rows.shape[1]:
-                            rows[i, n_row] = bidx[jb[q]]
-                        n_row += 1
                     if resum:
                         w, dwdr, dwdh = kernel_w_dwdr_dwdh(r, hs, kid)
                         r_s += mb[q] * w
@@ -261,9 +270,9 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                         zs += mb[q] * dphi_dh(r, hs, kid)
                     p = jb[q]
                     j = bidx[p]
-                    dx = x - bpos[0, p]
-                    dy = y - bpos[1, p]
-                    dz = z - bpos[2, p]
+                    dx = (x - bpos[0, p]) + bsh[0, p]
+                    dy = (y - bpos[1, p]) + bsh[1, p]
+                    dz = (z - bpos[2, p]) + bsh[2, p]
                     if wrap:
                         dx = periodic_delta(dx, box[0])
                         dy = periodic_delta(dy, box[1])
@@ -291,8 +300,6 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                     if want_zeta:
                         zeta[i] = 0.0 if clamped else -hs / (3.0 * r_s) * zs
                 curlv[i] = math.sqrt(cx * cx + cy * cy + cz * cz) / r_s
-                if want_lists:
-                    count[i] = n_row
 
 
 

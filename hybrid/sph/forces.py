@@ -108,9 +108,13 @@ def _pair(i, j, dx, dy, dz, r2, h_i, inv_hi, inv_hi4, vel, h, rho, pr, fbal, zt,
     inv_hj = inv_h[j]
     gj = dw_unit(r * inv_hj, kid) * (inv_hj * inv_hj) * (inv_hj * inv_hj) * inv_r
     vdotr = vx * dx + vy * dy + vz * dz
+    # only approaching pairs are viscous: with v.r clipped at 0 the same formulas give
+    # Pi_ij = 0 and the bare signal speed for receding ones, without a branch that a
+    # neighbour loop mispredicts half the time
+    vd_in = min(vdotr, 0.0)
+    w = vd_in * inv_r
     pi_ij = 0.0
-    if vdotr < 0.0:
-        w = vdotr * inv_r
+    if visc != 2:
         cbar = 0.5 * (cs[i] + cs[j])
         rhobar = 0.5 * (rho[i] + rho[j])
         fbar = 1.0
@@ -118,14 +122,12 @@ def _pair(i, j, dx, dy, dz, r2, h_i, inv_hi, inv_hi4, vel, h, rho, pr, fbal, zt,
             fbar = 0.5 * (fbal[i] + fbal[j])
         if visc == 0:
             hbar = 0.5 * (h_i + h[j])
-            mu = hbar * vdotr / (r2 + 0.01 * hbar * hbar)
+            mu = hbar * vd_in / (r2 + 0.01 * hbar * hbar)
             pi_ij = fbar * (-alpha * cbar * mu + beta * mu * mu) / rhobar
-        elif visc == 1:
+        else:
             vs = cs[i] + cs[j] - beta * w
             pi_ij = -fbar * 0.5 * alpha * vs * w / rhobar
-        vs_pair = cs[i] + cs[j] - 3.0 * w
-    else:
-        vs_pair = cs[i] + cs[j]
+    vs_pair = cs[i] + cs[j] - 3.0 * w
     gbar = 0.5 * (gi + gj)
     if visc == 2:
         # StarSmasher (balAV3.f, nav = 3): each side its own Pi_i = P_i/(Omega_i rho_i^2)
@@ -156,8 +158,7 @@ def _add_other_side(acc, du, vsig, j, cj, dx, dy, dz, du_j, vs_pair):
     acc[j, 1] += cj * dy
     acc[j, 2] += cj * dz
     du[j] += du_j
-    if vs_pair > vsig[j]:
-        vsig[j] = vs_pair
+    vsig[j] = max(vsig[j], vs_pair)
 
 
 @nb.njit(cache=True, inline="always")
@@ -213,8 +214,7 @@ def _particle_forces(i, cand, nc, rmax_node, perm, start, end, lo, hi, pos, vel,
             b_p, b_z, gi, gj, pi_ij, gbar, vis_j, vdotr, vs_pair = _pair(
                 i, j, dx, dy, dz, r2, h_i, inv_hi, inv_hi4, vel, h, rho, pr, fbal, zt, inv_h,
                 cs, use_zeta, kid, alpha, beta, balsara, visc)
-            if vs_pair > vmax:
-                vmax = vs_pair
+            vmax = max(vmax, vs_pair)
             coef = mass[j] * b_p
             if use_zeta:
                 coef += mass[j] * b_z
@@ -278,8 +278,7 @@ def _forces_lists(rows, count, pos, vel, mass, h, rho, pr, fbal, zt, inv_h, cs, 
                 b_p, b_z, gi, gj, pi_ij, gbar, vis_j, vdotr, vs_pair = _pair(
                     i, j, dx, dy, dz, r2, h_i, inv_hi, inv_hi4, vel, h, rho, pr, fbal, zt,
                     inv_h, cs, use_zeta, kid, alpha, beta, balsara, visc)
-                if vs_pair > vmax:
-                    vmax = vs_pair
+                vmax = max(vmax, vs_pair)
                 b = b_p + b_z if use_zeta else b_p
                 ci = mass[j] * b
                 ax -= ci * dx

@@ -157,12 +157,16 @@ def stage_capacity(cand, nc, start, end):
 
 
 @nb.njit(cache=True, inline="always")
-def stage_candidates(leaf, reach, cand, nc, pos, perm, start, end, lo, hi, box, bpos, bidx):
+def stage_candidates(leaf, reach, cand, nc, pos, perm, start, end, lo, hi, box, bpos, bsh,
+                     bidx):
     """Copy the particles of one leaf's candidate nodes (``gather``) that lie within reach of
-    the leaf's box into contiguous buffers: bpos (3, >= n) their positions, bidx (>= n)
-    their indices, in the candidates' order. Returns (n, wrap).
+    the leaf's box into contiguous buffers: bpos (3, >= n) their positions, bsh (3, >= n)
+    their period shifts, bidx (>= n) their indices, in the candidates' order. Returns
+    (n, wrap). A particle i of the leaf is then at (bpos[:, p] - x_i) - bsh[:, p] from
+    staged particle p: periodic_delta(pos_j - x_i) to the bit, so the pair lists of the
+    density pass and the force pass's test on them agree on every pair.
 
-    wrap False: each node's particles are shifted by the one period image that puts the
+    wrap False: each node's particles take the one period image that puts the
     node's centre nearest the leaf's, and that is every pair's minimum image within reach
     (along every periodic axis the two boxes' half-widths plus reach are under half a period:
     a pair closer than reach in the shifted coordinates is then closer than in any other
@@ -199,12 +203,9 @@ def stage_candidates(leaf, reach, cand, nc, pos, perm, start, end, lo, hi, box, 
             sz = _image_shift(0.5 * (lo[node, 2] + hi[node, 2]) - lcz, box[2])
         for kk in range(start[node], end[node]):
             j = perm[kk]
-            x = pos[j, 0] - sx
-            y = pos[j, 1] - sy
-            z = pos[j, 2] - sz
-            dx = x - lcx
-            dy = y - lcy
-            dz = z - lcz
+            dx = (pos[j, 0] - lcx) - sx
+            dy = (pos[j, 1] - lcy) - sy
+            dz = (pos[j, 2] - lcz) - sz
             if wrap:
                 dx = periodic_delta(dx, box[0])
                 dy = periodic_delta(dy, box[1])
@@ -213,16 +214,19 @@ def stage_candidates(leaf, reach, cand, nc, pos, perm, start, end, lo, hi, box, 
             gy = max(abs(dy) - lwy, 0.0)
             gz = max(abs(dz) - lwz, 0.0)
             # written always, kept when within reach of the leaf: no unpredictable branch
-            bpos[0, m] = x
-            bpos[1, m] = y
-            bpos[2, m] = z
+            bpos[0, m] = pos[j, 0]
+            bpos[1, m] = pos[j, 1]
+            bpos[2, m] = pos[j, 2]
+            bsh[0, m] = sx
+            bsh[1, m] = sy
+            bsh[2, m] = sz
             bidx[m] = j
             m += gx * gx + gy * gy + gz * gz < r2
     return m, wrap
 
 
 @nb.njit(cache=True, inline="always")
-def staged_dist2(x, y, z, bpos, m, wrap, box, out):
+def staged_dist2(x, y, z, bpos, bsh, m, wrap, box, out):
     """out[:m] = squared distances from (x, y, z) to the staged particles (stage_candidates;
     minimum image per pair when wrap). One loop over contiguous arrays, which the compiler
     vectorises when wrap is False."""
@@ -234,9 +238,9 @@ def staged_dist2(x, y, z, bpos, m, wrap, box, out):
             out[p] = dx * dx + dy * dy + dz * dz
     else:
         for p in range(m):
-            dx = bpos[0, p] - x
-            dy = bpos[1, p] - y
-            dz = bpos[2, p] - z
+            dx = (bpos[0, p] - x) - bsh[0, p]
+            dy = (bpos[1, p] - y) - bsh[1, p]
+            dz = (bpos[2, p] - z) - bsh[2, p]
             out[p] = dx * dx + dy * dy + dz * dz
 
 
