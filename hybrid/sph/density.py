@@ -32,7 +32,7 @@ import math
 import numba as nb
 import numpy as np
 
-from hybrid.kernels import dphi_dh, dw_unit, kernel_dwdr, kernel_w_dwdr_dwdh, w_unit
+from hybrid.kernels import dphi_dh, dw_unit, w_unit
 from hybrid.tree.kdtree import build_tree
 from hybrid.tree.neighbours import (CHUNK_LEAVES, gather, leaf_nodes, periodic_delta,
                                     stage_candidates, stage_capacity, staged_dist2)
@@ -252,20 +252,27 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                     for q in range(min(n_in, rows.shape[1])):
                         rows[i, q] = bidx[jb[q]]
                     count[i] = n_in
+                # W = w(s) / H^3, dW/dr = w'(s) / H^4, dW/dh = -(3 W + r dW/dr) / h with
+                # s = r / H, H = 2h (hybrid.kernels): one division per particle, not three
+                # per neighbour
+                inv_big_h = 0.5 / hs
+                inv_h3 = inv_big_h * inv_big_h * inv_big_h
+                inv_h4 = inv_h3 * inv_big_h
+                inv_hs = 2.0 * inv_big_h
                 if resum:
-                    w, _, dwdh = kernel_w_dwdr_dwdh(0.0, hs, kid)
-                    r_s, d_s = m_self * w, m_self * dwdh
+                    w = w_unit(0.0, kid) * inv_h3
+                    r_s, d_s = m_self * w, -3.0 * m_self * w * inv_hs
                 dv = 0.0
                 cx = cy = cz = 0.0
                 zs = 0.0
                 for q in range(n_in):
                     r = rb[q]
+                    sq = r * inv_big_h
+                    dwdr = dw_unit(sq, kid) * inv_h4
                     if resum:
-                        w, dwdr, dwdh = kernel_w_dwdr_dwdh(r, hs, kid)
+                        w = w_unit(sq, kid) * inv_h3
                         r_s += mb[q] * w
-                        d_s += mb[q] * dwdh
-                    else:
-                        dwdr = kernel_dwdr(r, hs, kid)
+                        d_s -= mb[q] * (3.0 * w + r * dwdr) * inv_hs
                     if want_zeta:
                         zs += mb[q] * dphi_dh(r, hs, kid)
                     p = jb[q]
