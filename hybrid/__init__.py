@@ -12,12 +12,20 @@ Public API::
     rows = hybrid.sweep("data/scenes/orbit.toml", {"orbit.periastron": [2, 3, 3.9, 5],
                         "bh.mass": "5:50:4"}, out="runs/sweep")   # hybrid.sweep module
 """
-from hybrid.scene import Scene, SceneError, load_scene
-from hybrid.driver import Simulation, run
-from hybrid.io.snapshot import read_snapshot as load_snapshot
-from hybrid.pipeline import build_stages
-from hybrid.units import get_units
-from hybrid.sweep import sweep   # the function; the module's other names: from hybrid.sweep
+from pathlib import Path as _Path
+
+from hybrid.jitcache import clear_stale as _clear_stale
+
+# before any kernel is loaded: numba's cache does not see edits to inlined helpers of other
+# modules (hybrid.jitcache)
+_clear_stale(_Path(__file__).resolve().parent)
+
+from hybrid.scene import Scene, SceneError, load_scene  # noqa: E402
+from hybrid.driver import Simulation, run  # noqa: E402
+from hybrid.io.snapshot import read_snapshot as load_snapshot  # noqa: E402
+from hybrid.pipeline import build_stages  # noqa: E402
+from hybrid.units import get_units  # noqa: E402
+from hybrid.sweep import sweep  # noqa: E402  (the function; the module: hybrid.sweep)
 
 __version__ = "0.1.0"
 __all__ = ["Scene", "SceneError", "Simulation", "run", "build_stages", "load_scene",
