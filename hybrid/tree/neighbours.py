@@ -3,17 +3,23 @@
 A leaf holds at most LEAF particles that are close together, so its particles share almost
 all their neighbours: the tree is walked once per leaf, collecting every leaf node whose box
 comes within the leaf's largest search radius of the leaf's box (Barnes 1990's grouped walk;
-Gadget and Phantom search by cells the same way). Each particle of the leaf then tests the
-shared candidate nodes against its own sphere (point-to-box distance) and only then their
-particles. This does ~LEAF times fewer node visits than a walk per particle, and (measured on
-the Sedov lattice, 58 neighbours) cuts the distance tests per particle from ~580 candidate
-particles to ~70 nodes plus the particles of the nodes its sphere touches.
+Gadget and Phantom search by cells the same way). This does ~LEAF times fewer node visits
+than a walk per particle. Two ways to use the candidates:
+
+* the density pass stages them (``stage_candidates``): the candidates' particles within reach
+  of the leaf's box are copied once per leaf into contiguous buffers, one period image per
+  node, and each particle of the leaf runs one vectorisable distance loop over them
+  (``staged_dist2``; on the Sedov lattice with 58 neighbours a leaf's ~49 candidate nodes
+  hold ~590 particles, 81 of them inside a particle's search radius);
+* the force passes' tree walks test each candidate node against the particle's own sphere
+  (point-to-box distance) and only then its particles.
 
 In the symmetric mode (force loops), j is also a neighbour of i when i lies inside j's radius;
 the walk then opens a node when it comes within max(R_leaf, R_max(node)), where R_max(node) is
 the largest radius in the node (``node_hmax``).
 
-The SPH passes (density, forces) use ``leaf_candidates`` directly and never store lists;
+The SPH passes (density, forces) use the candidates directly and never store lists (the
+density pass hands its gather rows to the force pass itself, hybrid.sph.hydro);
 ``neighbour_lists`` builds compressed-row (CSR) lists for other users (tests, analysis). Each
 leaf writes only its own particles' rows, and the candidate order is fixed by the walk, so the
 results are identical for any thread count. Periodic boxes use the minimum image

@@ -6,7 +6,7 @@ t_unit past periastron. Each must end with finite values everywhere and no parti
 u < 0, its energy error within 2-3x of what it measured (each case's figure is quoted
 beside it, measured 2026-12-16 at 093a9b7), and momentum (gas + BH) conserved to
 round-off by construction (pairwise coupling forces, the tree's net force removed):
-measured 2.5e-15 to 1.2e-14 of its scale, checked to 3e-14.
+measured 2.5e-15 to 3.3e-14 of its scale, checked to 1e-13.
 """
 import math
 
@@ -41,7 +41,11 @@ def _check_stable(sim, energy_tol):
     p = np.stack([d["px"], d["py"], d["pz"]], axis=1)
     p_scale = np.sum(gas.mass * np.linalg.norm(gas.vel, axis=1)) + np.sum(
         pm["masses"] * np.linalg.norm(pm["velocities"], axis=1))
-    assert np.max(np.abs(p - p[0])) < 3e-14 * p_scale, "linear momentum"
+    # round-off, whose size depends on the trajectory's realisation: the deep case gave
+    # 8.5e-15 (f1f6883) and 1.5e-14 with sph.courant perturbed by 1e-11 relative, 3.3e-14
+    # and 1.3e-14 at 7ad2c32 (2026-12-18; the same steps and energy error to 3 digits).
+    # A broken pair symmetry shows at 1e-6 and up
+    assert np.max(np.abs(p - p[0])) < 1e-13 * p_scale, "linear momentum"
     return de
 
 
