@@ -5,22 +5,39 @@ the traceless quadrupole Q_ab = sum m (3 x_a x_b - r^2 delta_ab) about the centr
 (shifted to the parent by the parallel-axis rule), the largest h, and b_max, the largest
 distance from the centre of mass to a corner of the node's box.
 
-The walk is done once per group (Barnes 1990): the largest nodes of <= GROUP = 2 LEAF
-particles (hybrid.tree; ~20 on average, which is faster and more accurate than walking
-each leaf, docs/log/2026-12-14-performance.md). A node is accepted for the whole group when
-it passes the opening criterion (below) at d_min, the distance from its centre of mass to
-the group's box. Softening, two ways:
+The walk is done once per group (Barnes 1990): the largest nodes of <= GROUP = 4 LEAF
+particles (hybrid.tree; ~39 on average, which is faster and more accurate than walking
+each leaf, hybrid/tree/kdtree.py). A node is accepted for the whole group when it passes the
+opening criterion (below) at d_min, the distance from its centre of mass to the group's
+box. Softening, two ways:
 
-* a node is accepted only if d_min also exceeds both kernel radii 2 h_max (the group's and
-  the node's). A pair at (1 - theta) d_min < r_ij < d_min within a kernel can still sit in
-  an accepted node;
-* with the SPH pair lists (``pairs``, what a run uses): the near field is summed as point
-  masses, and every pair closer than 2 max(h_i, h_j) then gets the difference between the
-  softened and the Newtonian pair force added exactly, pair by pair, from the lists of the
-  SPH density pass (the way Phantom adds the short-range softening in its neighbour loop),
-  whether the walk summed it directly or within a multipole;
-* without: the near pairs test the softening themselves (and the pairs inside accepted
-  nodes are taken as Newtonian).
+* with the SPH pair lists (``pairs``, what a run uses; _walk_lists): the walk sums the
+  group's accepted nodes and near particles in float32 (below), the near particles as
+  Newtonian point masses with the separation clamped from below at the target's own h
+  (r -> max(r, h_i)); then every pair closer than 2 max(h_i, h_j) gets the difference
+  between the kernel-softened pair force and that clamped Newtonian one added exactly, in
+  float64, pair by pair, from the lists of the SPH density pass (the way Phantom adds the
+  short-range softening in its neighbour loop). A node is accepted only if its box lies
+  farther than the group's largest h from the group's box, so the clamp never applies
+  within a multipole and the difference is always the right one;
+* without (a run's first pass, whose lists are not yet complete; _walk): float64
+  throughout, a node is accepted only if d_min also exceeds both kernel radii 2 h_max (the
+  group's and the node's), and the near pairs test the softening themselves, with Barnes
+  1990's per-particle refinement of the near leaves. A pair at (1 - theta) d_min < r_ij <
+  d_min within a kernel can still sit in an accepted node, and is taken as Newtonian.
+
+Precision of the pair-list walk: the group's far nodes and near particles are copied as
+float32 offsets from the group's centre of mass (the offsets taken in float64, so their
+precision does not depend on the distance from the origin), and each particle's sums run in
+float32: eight lanes to an AVX2 vector instead of four, single-precision square roots and
+divisions. Each term then carries ~6e-8 of its size: on tests/unit/test_gravity.py's star at
+theta = 0 the walk is within 6e-6 (max) and 7e-8 (median) of the same sums in float64,
+relative to the sum of the terms' sizes, far below the tree's own error at theta 0.5
+(median 1e-4 of |a| with the relative criterion). The clamp keeps float32 from having to
+cancel a close pair's large Newtonian term against its softened one. Thesis star, N = 2e4,
+cubic spline 40, two threads, 2026-12-18: walk and pair softening 124 -> 73 ms (float32 sums
+2.5x the float64 rate; the near leaves copied from a tree-ordered array instead of gathered
+through perm; no softening test on the pair-list walk's nodes).
 
 The opening criterion is one of
 
@@ -148,11 +165,26 @@ def _accept(node, d2, soft, theta, alpha, a_ref, mn, bmax):
     return True
 
 
+@nb.njit(cache=True, inline="always")
+def _box_gap2(lo, hi, a, b):
+    """Squared distance between the bounding boxes of nodes a and b (0 where they touch)."""
+    d2 = 0.0
+    for d in range(3):
+        gap = max(lo[a, d] - hi[b, d], lo[b, d] - hi[a, d])
+        if gap > 0.0:
+            d2 += gap * gap
+    return d2
+
+
 @nb.njit(cache=True)
 def _interaction_lists(group, theta, alpha, a_group, h_group, left, right, lo, hi, mn, com, hmax,
-                       bmax, far, near, stack, box0):
+                       bmax, far, near, stack, box0, soften):
     """Fill far (accepted nodes) and near (leaves to sum directly) for one group; returns
-    (n_far, n_near), which may exceed the buffers (the caller grows them and repeats)."""
+    (n_far, n_near), which may exceed the buffers (the caller grows them and repeats).
+    soften: a node must also lie outside both kernel radii from the group, d_min > 2 h_max
+    (the walk softens its own near pairs); else (the pair-list walk, _walk_lists) its box
+    must lie beyond the group's largest h of the group's box, so that no particle it holds
+    is within the clamp radius (h_i) of _near_point_masses32 of any particle of the group."""
     nf = 0
     nn = 0
     sp = 1
@@ -161,8 +193,13 @@ def _interaction_lists(group, theta, alpha, a_group, h_group, left, right, lo, h
         sp -= 1
         node = stack[sp]
         d2 = point_node_dist2(com[node, 0], com[node, 1], com[node, 2], lo, hi, group, box0)
-        soft = 2.0 * max(hmax[node], h_group)
-        if node != group and _accept(node, d2, soft, theta, alpha, a_group, mn, bmax):
+        if soften:
+            soft = 2.0 * max(hmax[node], h_group)
+            ok = node != group and _accept(node, d2, soft, theta, alpha, a_group, mn, bmax)
+        else:
+            ok = (node != group and _box_gap2(lo, hi, node, group) > h_group * h_group
+                  and _accept(node, d2, 0.0, theta, alpha, a_group, mn, bmax))
+        if ok:
             if nf < far.shape[0]:
                 far[nf] = node
             nf += 1
@@ -262,6 +299,27 @@ def _gather_group(far, nf, near, nn, mn, com, quad, perm, start, end, pos, mass,
     noff[nn] = o
 
 
+@nb.njit(cache=True, inline="always")
+def _group_lists(group, theta, alpha, a_ref, perm, start, end, left, right, lo, hi, mn, com,
+                 hmax, bmax, far, near, stack, box0, soften):
+    """One group's interaction lists (_interaction_lists, with the group's smallest a_ref),
+    the buffers grown as needed: (far, near, nf, nn, number of near particles)."""
+    a_group = np.inf
+    for k in range(start[group], end[group]):
+        a_group = min(a_group, a_ref[perm[k]])
+    nf, nn = _interaction_lists(group, theta, alpha, a_group, hmax[group], left, right, lo, hi,
+                                mn, com, hmax, bmax, far, near, stack, box0, soften)
+    if nf > far.shape[0] or nn > near.shape[0]:
+        far = np.empty(2 * max(nf, far.shape[0]), np.int64)
+        near = np.empty(2 * max(nn, near.shape[0]), np.int64)
+        nf, nn = _interaction_lists(group, theta, alpha, a_group, hmax[group], left, right, lo,
+                                    hi, mn, com, hmax, bmax, far, near, stack, box0, soften)
+    n_near = 0
+    for q in range(nn):
+        n_near += end[near[q]] - start[near[q]]
+    return far, near, nf, nn, n_near
+
+
 # Once per group, not inlined into _walk: numba compiled the walk in 29 s inlined, 19 s not
 # (2026-12-17), at the same speed (benchmarks/gravity_scaling.py --ns 30000: 540-550 ms
 # inlined, 523-528 ms not). The per-particle helpers stay inlined: _near_softened as a call
@@ -269,33 +327,61 @@ def _gather_group(far, nf, near, nn, mn, com, quad, perm, start, end, pos, mass,
 @nb.njit(cache=True)
 def _group(group, theta, alpha, a_ref, perm, start, end, left, right, lo, hi, mn, com, quad,
            hmax, bmax, pos, mass, h, far, near, stack, fb, noff, nbuf, nidx, box0):
-    """One group's interaction lists (_interaction_lists, with the group's smallest a_ref)
-    and their contiguous copies (_gather_group), the buffers grown as needed. Returns the
-    buffers (new ones where they grew), nf, nn and the number of near particles. box0 is
-    the zero box (gravity is not periodic)."""
-    a_group = np.inf
-    for k in range(start[group], end[group]):
-        a_group = min(a_group, a_ref[perm[k]])
-    nf, nn = _interaction_lists(group, theta, alpha, a_group, hmax[group], left, right, lo, hi,
-                                mn, com, hmax, bmax, far, near, stack, box0)
-    if nf > far.shape[0] or nn > near.shape[0]:
-        far = np.empty(2 * max(nf, far.shape[0]), np.int64)
-        near = np.empty(2 * max(nn, near.shape[0]), np.int64)
-        nf, nn = _interaction_lists(group, theta, alpha, a_group, hmax[group], left, right, lo,
-                                    hi, mn, com, hmax, bmax, far, near, stack, box0)
+    """One group's interaction lists, softened (_group_lists), and their contiguous copies
+    (_gather_group), the buffers grown as needed. Returns the buffers (new ones where they
+    grew), nf, nn and the number of near particles. box0 is the zero box (gravity is not
+    periodic)."""
+    far, near, nf, nn, n_near = _group_lists(group, theta, alpha, a_ref, perm, start, end, left,
+                                             right, lo, hi, mn, com, hmax, bmax, far, near,
+                                             stack, box0, True)
     if nf > fb.shape[1]:
         fb = np.empty((10, 2 * nf))
     if nn + 1 > noff.shape[0]:
         noff = np.empty(2 * nn + 1, np.int64)
-    n_near = 0
-    for q in range(nn):
-        n_near += end[near[q]] - start[near[q]]
     if n_near > nidx.shape[0]:
         nbuf = np.empty((5, 2 * n_near))
         nidx = np.empty(2 * n_near, np.int64)
     _gather_group(far, nf, near, nn, mn, com, quad, perm, start, end, pos, mass, h, fb, noff,
                   nbuf, nidx)
     return far, near, fb, noff, nbuf, nidx, nf, nn, n_near
+
+
+@nb.njit(cache=True)
+def _group32(group, theta, alpha, a_ref, perm, start, end, left, right, lo, hi, mn, com, quad,
+             hmax, bmax, ts, far, near, stack, fb, nbuf, box0):
+    """The pair-list walk's group (_group_lists without the softening test): its far nodes
+    (centre of mass, mass, quadrupole) into fb (10, .) and its near particles (x, y, z, m)
+    into nbuf (4, .), both float32, positions as offsets from the group's centre of mass
+    (taken in float64, so the offsets keep float32's relative precision however far the
+    group is from the origin). ts (4, N): x, y, z, m in tree order (perm), so that each near
+    leaf is one contiguous slice. Returns the buffers (new ones where they grew), nf,
+    n_near."""
+    far, near, nf, nn, n_near = _group_lists(group, theta, alpha, a_ref, perm, start, end, left,
+                                             right, lo, hi, mn, com, hmax, bmax, far, near,
+                                             stack, box0, False)
+    if nf > fb.shape[1]:
+        fb = np.empty((10, 2 * nf), np.float32)
+    if n_near > nbuf.shape[1]:
+        nbuf = np.empty((4, 2 * n_near), np.float32)
+    cx, cy, cz = com[group, 0], com[group, 1], com[group, 2]
+    for q in range(nf):
+        node = far[q]
+        fb[0, q] = com[node, 0] - cx
+        fb[1, q] = com[node, 1] - cy
+        fb[2, q] = com[node, 2] - cz
+        fb[3, q] = mn[node]
+        for c in range(6):
+            fb[4 + c, q] = quad[node, c]
+    o = 0
+    for q in range(nn):
+        node = near[q]
+        for kk in range(start[node], end[node]):
+            nbuf[0, o] = ts[0, kk] - cx
+            nbuf[1, o] = ts[1, kk] - cy
+            nbuf[2, o] = ts[2, kk] - cz
+            nbuf[3, o] = ts[3, kk]
+            o += 1
+    return far, near, fb, nbuf, nf, n_near
 
 
 @nb.njit(cache=True, inline="always", fastmath=True)
@@ -314,18 +400,62 @@ def _far_sum(x, y, z, fb, nf):
     return ax, ay, az, p
 
 
-@nb.njit(cache=True, inline="always", fastmath=True)
-def _near_point_masses(x, y, z, nbuf, n_near):
-    """Acceleration and potential at (x, y, z) of the group's near particles as point masses
-    (the particle itself, at r = 0, adds nothing): one branch-free, vectorisable loop."""
-    ax = ay = az = 0.0
-    p = 0.0
+# float32 constants: a float64 literal would promote the float32 sums to float64
+_ZERO32 = np.float32(0.0)
+_ONE32 = np.float32(1.0)
+_HALF32 = np.float32(0.5)
+_FIVE_HALVES32 = np.float32(2.5)
+
+
+@nb.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
+def _far_sum32(x, y, z, fb, nf):
+    """_far_sum in float32: the acceleration and potential at the offset (x, y, z) (from
+    the group's centre of mass, float32) of the group's accepted nodes in fb (float32,
+    _group32), _multipole's formulas. Eight lanes to a vector instead of four, and a
+    single-precision sqrt and divide: 2.5x the double loop's rate on this host's AVX2."""
+    ax = ay = az = p = _ZERO32
+    for q in range(nf):
+        dx = x - fb[0, q]
+        dy = y - fb[1, q]
+        dz = z - fb[2, q]
+        r2 = dx * dx + dy * dy + dz * dz
+        inv_r = _ONE32 / math.sqrt(r2)
+        inv_r2 = inv_r * inv_r
+        inv_r3 = inv_r * inv_r2
+        qx = fb[4, q] * dx + fb[5, q] * dy + fb[6, q] * dz
+        qy = fb[5, q] * dx + fb[7, q] * dy + fb[8, q] * dz
+        qz = fb[6, q] * dx + fb[8, q] * dy + fb[9, q] * dz
+        rqr = dx * qx + dy * qy + dz * qz
+        inv_r5 = inv_r3 * inv_r2
+        c = fb[3, q] * inv_r3 + _FIVE_HALVES32 * rqr * inv_r5 * inv_r2
+        ax += qx * inv_r5 - c * dx
+        ay += qy * inv_r5 - c * dy
+        az += qz * inv_r5 - c * dz
+        p -= fb[3, q] * inv_r + _HALF32 * rqr * inv_r5
+    return ax, ay, az, p
+
+
+@nb.njit(cache=True, inline="always", fastmath=True, error_model="numpy")
+def _near_point_masses32(x, y, z, h_i, nbuf, n_near):
+    """Acceleration and potential at the offset (x, y, z) of a particle of smoothing length
+    h_i from the group's near particles (nbuf, float32, _group32): point masses, each
+    separation clamped from below at the particle's own h_i, i.e. -m r / max(r, h_i)^3 and
+    -m / max(r, h_i). _soft_pairs subtracts the same clamped terms inside the kernels, so
+    the clamp only bounds what float32 is asked to cancel: the Newtonian term of a close
+    pair (r << h) is large and the softened one that replaces it is not, and float32's
+    6e-8 of it would otherwise land in the force (2.9e-4 of |a| in
+    tests/unit/test_gravity.py's star, whose closest pairs are ~1e-3 h apart). The clamp
+    is the particle's own h (a scalar in this loop, not max(h_i, h_j), which would be one
+    more stream to load). The particle itself (r = 0) adds nothing. One branch-free,
+    vectorisable loop."""
+    ax = ay = az = p = _ZERO32
+    a2 = h_i * h_i
     for o in range(n_near):
         dx = x - nbuf[0, o]
         dy = y - nbuf[1, o]
         dz = z - nbuf[2, o]
         r2 = dx * dx + dy * dy + dz * dz
-        inv_r = 1.0 / math.sqrt(r2) if r2 > 0.0 else 0.0
+        inv_r = _ONE32 / math.sqrt(max(r2, a2)) if r2 > _ZERO32 else _ZERO32
         mr = nbuf[3, o] * inv_r
         f = mr * inv_r * inv_r
         ax -= f * dx
@@ -388,12 +518,11 @@ def _near_softened(i, x, y, z, group, near, nn, noff, nbuf, nidx, h, kid, theta,
 # thread at N = 2e4, results within 4e-15 of the strict-IEEE walk); each particle's sums
 # still run in a fixed order on one thread, so they do not depend on the thread count.
 @nb.njit(cache=True, parallel=True, fastmath=True)
-def _walk(pos, mass, h, kid, theta, alpha, a_ref, quadrupole, point_near, groups, perm, start,
-          end, left, right, lo, hi, mn, com, quad, hmax, bmax, acc, pot):
-    """The walk: each group's far nodes as multipoles; its near leaves as point masses with
-    point_near (their softening then comes from _soft_pairs, exactly, whether the walk summed
-    a pair directly or within a multipole), else softened, with the per-particle
-    refinement. quad is zero for a monopole walk."""
+def _walk(pos, mass, h, kid, theta, alpha, a_ref, quadrupole, groups, perm, start, end, left,
+          right, lo, hi, mn, com, quad, hmax, bmax, acc, pot):
+    """The walk without pair lists, in float64: each group's far nodes as multipoles, its
+    near leaves softened pair by pair, with the per-particle refinement (_near_softened).
+    quad is zero for a monopole walk."""
     nl = groups.shape[0]
     n_chunks = (nl + CHUNK_LEAVES - 1) // CHUNK_LEAVES
     for ch in nb.prange(n_chunks):
@@ -414,23 +543,69 @@ def _walk(pos, mass, h, kid, theta, alpha, a_ref, quadrupole, point_near, groups
                 i = perm[k]
                 x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
                 ax, ay, az, p = _far_sum(x, y, z, fb, nf)
-                if point_near:
-                    fx, fy, fz, fp = _near_point_masses(x, y, z, nbuf, n_near)
-                else:
-                    fx, fy, fz, fp = _near_softened(i, x, y, z, group, near, nn, noff, nbuf,
-                                                    nidx, h, kid, theta, alpha, a_ref, mn,
-                                                    com, quad, quadrupole, hmax, bmax)
+                fx, fy, fz, fp = _near_softened(i, x, y, z, group, near, nn, noff, nbuf, nidx,
+                                                h, kid, theta, alpha, a_ref, mn, com, quad,
+                                                quadrupole, hmax, bmax)
                 acc[i, 0] = ax + fx
                 acc[i, 1] = ay + fy
                 acc[i, 2] = az + fz
                 pot[i] = p + fp
 
 
+# float32 sums (see tree_gravity): each particle's sums run in a fixed order on one thread,
+# so the results do not depend on the thread count. error_model "numpy": a division that
+# numba must check for zero (Python's ZeroDivisionError) is an early exit from the loop,
+# and LLVM does not vectorise a loop with one (the near loop ran 4.8 ns an interaction
+# instead of 1.0, one thread, 2026-12-18).
+@nb.njit(cache=True, parallel=True, fastmath=True, error_model="numpy")
+def _walk_lists(pos, mass, h, theta, alpha, a_ref, groups, perm, start, end, left, right, lo, hi,
+                mn, com, quad, hmax, bmax, acc, pot):
+    """The walk with the SPH pair lists: each group's far nodes as multipoles and its near
+    leaves as Newtonian point masses, in float32 about the group's centre of mass
+    (_group32); the softening of every pair within a kernel then comes from _soft_pairs,
+    whether the walk summed the pair directly or within a multipole."""
+    n = perm.shape[0]
+    ts = np.empty((4, n))  # positions and masses in tree order: the near leaves' copies
+    for k in nb.prange(n):  # are then contiguous reads, not gathers through perm
+        p = perm[k]
+        ts[0, k] = pos[p, 0]
+        ts[1, k] = pos[p, 1]
+        ts[2, k] = pos[p, 2]
+        ts[3, k] = mass[p]
+    nl = groups.shape[0]
+    n_chunks = (nl + CHUNK_LEAVES - 1) // CHUNK_LEAVES
+    for ch in nb.prange(n_chunks):
+        far = np.empty(512, np.int64)
+        near = np.empty(256, np.int64)
+        stack = np.empty(128, np.int64)
+        fb = np.empty((10, 512), np.float32)
+        nbuf = np.empty((4, 4096), np.float32)
+        box0 = np.zeros(3)
+        for li in range(ch * CHUNK_LEAVES, min(nl, (ch + 1) * CHUNK_LEAVES)):
+            group = groups[li]
+            far, near, fb, nbuf, nf, n_near = _group32(
+                group, theta, alpha, a_ref, perm, start, end, left, right, lo, hi, mn, com,
+                quad, hmax, bmax, ts, far, near, stack, fb, nbuf, box0)
+            cx, cy, cz = com[group, 0], com[group, 1], com[group, 2]
+            for k in range(start[group], end[group]):
+                i = perm[k]
+                x = np.float32(pos[i, 0] - cx)
+                y = np.float32(pos[i, 1] - cy)
+                z = np.float32(pos[i, 2] - cz)
+                ax, ay, az, p = _far_sum32(x, y, z, fb, nf)
+                fx, fy, fz, fp = _near_point_masses32(x, y, z, np.float32(h[i]), nbuf, n_near)
+                acc[i, 0] = np.float64(ax) + np.float64(fx)
+                acc[i, 1] = np.float64(ay) + np.float64(fy)
+                acc[i, 2] = np.float64(az) + np.float64(fz)
+                pot[i] = np.float64(p) + np.float64(fp)
+
+
 @nb.njit(cache=True, parallel=True)
 def _soft_pairs(rows, count, pos, mass, h, kid, acc_p, pot_p):
     """The softening of every pair inside a kernel, r_ij < 2 max(h_i, h_j), once, both
-    sides: the mean kernel-softened force and potential minus the Newtonian ones the walk
-    gave them (hybrid.kernels.pair_force_factor). The pairs are those of the SPH force pass (the
+    sides: the mean kernel-softened force and potential (hybrid.kernels.pair_force_factor)
+    minus what _walk_lists gave each side, the Newtonian ones with r clamped at that side's
+    own h (_near_point_masses32). The pairs are those of the SPH force pass (the
     density pass's gather lists, rows[i, :count[i]]: j != i with r_ij < 2 h_i; a pair in both
     rows is taken by the lower index, hybrid.sph.forces._forces_lists). Work item t takes
     the particles item_range(t, N, T) into acc_p[t], pot_p[t] (zeroed here;
@@ -456,17 +631,22 @@ def _soft_pairs(rows, count, pos, mass, h, kid, acc_p, pot_p):
                 r = math.sqrt(r2)
                 if j < i and r < 2.0 * h[j]:
                     continue  # also in j's row: j takes it
-                inv_r = 1.0 / r
-                df = pair_force_factor(r, h_i, h[j], kid) - inv_r * inv_r * inv_r
-                dp = pair_potential_factor(r, h_i, h[j], kid) - inv_r
-                ax -= mass[j] * df * dx
-                ay -= mass[j] * df * dy
-                az -= mass[j] * df * dz
-                p -= mass[j] * dp
-                acc[j, 0] += mass[i] * df * dx
-                acc[j, 1] += mass[i] * df * dy
-                acc[j, 2] += mass[i] * df * dz
-                pot[j] -= mass[i] * dp
+                # the walk summed the pair as Newtonian with r clamped at the target's own h
+                # (_near_point_masses32): h_i on i's side, h_j on j's
+                f_s = pair_force_factor(r, h_i, h[j], kid)
+                p_s = pair_potential_factor(r, h_i, h[j], kid)
+                inv_ri = 1.0 / max(r, h_i)
+                inv_rj = 1.0 / max(r, h[j])
+                dfi = f_s - inv_ri * inv_ri * inv_ri
+                dfj = f_s - inv_rj * inv_rj * inv_rj
+                ax -= mass[j] * dfi * dx
+                ay -= mass[j] * dfi * dy
+                az -= mass[j] * dfi * dz
+                p -= mass[j] * (p_s - inv_ri)
+                acc[j, 0] += mass[i] * dfj * dx
+                acc[j, 1] += mass[i] * dfj * dy
+                acc[j, 2] += mass[i] * dfj * dz
+                pot[j] -= mass[i] * (p_s - inv_rj)
             acc[i, 0] += ax
             acc[i, 1] += ay
             acc[i, 2] += az
@@ -484,11 +664,12 @@ def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: b
     particle's group.
 
     ``pairs`` = (rows, count), the SPH density pass's gather lists at these positions and h
-    (hybrid.sph.density.compute_density; every row complete): the near field is then
-    summed as Newtonian point masses in one vectorised loop (_near_point_masses) and the softening
-    added pair by pair over the lists, which hold every pair closer than 2 max(h_i, h_j)
-    (_soft_pairs; Phantom adds the short-range softening in its SPH neighbour loop the same
-    way). Otherwise each near pair tests the softening itself. Thesis star, N = 2e4, cubic
+    (hybrid.sph.density.compute_density; every row complete): the walk's sums then run in
+    float32, the near field as clamped Newtonian point masses in one vectorised loop
+    (_near_point_masses32), and the softening is added pair by pair over the lists, which
+    hold every pair closer than 2 max(h_i, h_j) (_soft_pairs; Phantom adds the short-range
+    softening in its SPH neighbour loop the same way); module docstring. Otherwise (float64)
+    each near pair tests the softening itself. Thesis star, N = 2e4, cubic
     spline with 40 neighbours, theta 0.5, two threads: 52.6 against 69.2 ms, median force
     error 3.5e-4 against 5.7e-4 (docs/log/2026-12-14-performance.md)."""
     pos = np.ascontiguousarray(pos, np.float64)
@@ -512,9 +693,9 @@ def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: b
         rows, count = pairs
         if count.shape[0] != n or (n and int(count.max()) > rows.shape[1]):
             raise ValueError("tree_gravity: pair lists incomplete (rows too short)")
-        _walk(pos, mass, h, int(kid), float(theta), float(alpha), a_ref, bool(quadrupole),
-              True, tree.groups, tree.perm, tree.start, tree.end, tree.left, tree.right,
-              tree.lo, tree.hi, mn, com, quad, hmax, bmax, acc, pot)
+        _walk_lists(pos, mass, h, float(theta), float(alpha), a_ref, tree.groups, tree.perm,
+                    tree.start, tree.end, tree.left, tree.right, tree.lo, tree.hi, mn, com,
+                    quad, hmax, bmax, acc, pot)
         acc_p, pot_p = np.empty((PASS_ITEMS, n, 3)), np.empty((PASS_ITEMS, n))
         _soft_pairs(rows, count, pos, mass, h, int(kid), acc_p, pot_p)
         add_items(acc_p, acc)
@@ -524,8 +705,8 @@ def tree_gravity(tree, pos, mass, h, kid: int, theta: float = 0.5, quadrupole: b
             pot *= G
         return acc, pot
     _walk(pos, mass, h, int(kid), float(theta), float(alpha), a_ref, bool(quadrupole),
-          False, tree.groups, tree.perm, tree.start, tree.end, tree.left, tree.right,
-          tree.lo, tree.hi, mn, com, quad, hmax, bmax, acc, pot)
+          tree.groups, tree.perm, tree.start, tree.end, tree.left, tree.right, tree.lo,
+          tree.hi, mn, com, quad, hmax, bmax, acc, pot)
     if G != 1.0:
         acc *= G
         pot *= G

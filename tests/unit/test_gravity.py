@@ -82,23 +82,71 @@ def _pairs(pos, mass, h, kid=0, n_ngb=128):
     return rows, count
 
 
+def _clamped_newtonian(pos, mass, h):
+    """What the pair-list walk sums at theta = 0, in float64 by brute force: every other
+    particle as a point mass, the separation clamped from below at the target's own h;
+    also the sum of the terms' sizes (float32's error is relative to it)."""
+    d = pos[:, None, :] - pos[None, :, :]
+    r = np.maximum(np.sqrt(np.einsum("ijk,ijk->ij", d, d)), h[:, None])
+    np.fill_diagonal(r, np.inf)
+    term = mass[None, :, None] * d / r[..., None] ** 3
+    return -term.sum(axis=1), -(mass[None, :] / r).sum(axis=1), np.linalg.norm(term, axis=2).sum(1)
+
+
 @pytest.mark.parametrize("kid", [0, 1])
-def test_point_mass_walk_with_pair_softening_is_direct_summation_when_fully_opened(kid):
-    # theta = 0 opens every node: the walk sums all pairs as point masses and the pair
-    # lists add each softened pair's difference exactly once -> direct summation to
-    # round-off (a pair missed or counted twice would be off by its softening)
+def test_pair_softening_completes_the_clamped_sum_to_direct_summation(kid):
+    # the bookkeeping, in float64: the walk's clamped Newtonian sum plus the pair lists'
+    # corrections (each pair in a kernel once, both sides) is direct summation to round-off;
+    # a pair missed or counted twice would be off by its softening
+    from hybrid.gravity.tree import _soft_pairs
+    from hybrid.parallel import PASS_ITEMS, add_items
+    pos, mass, h = _star_like(1500)
+    rows, count = _pairs(pos, mass, h, kid, 64)
+    assert count.min() > 0
+    a, p, _ = _clamped_newtonian(pos, mass, h)
+    n = mass.shape[0]
+    acc_p, pot_p = np.empty((PASS_ITEMS, n, 3)), np.empty((PASS_ITEMS, n))
+    _soft_pairs(rows, count, pos, mass, h, kid, acc_p, pot_p)
+    add_items(acc_p, a)
+    add_items(pot_p, p)
+    a0, p0 = direct_gravity(pos, mass, h, kid)
+    assert np.max(np.linalg.norm(a - a0, axis=1) / np.linalg.norm(a0, axis=1)) < 1e-12
+    np.testing.assert_allclose(p, p0, rtol=1e-12)
+    # and one pair left out of the lists shows (the check can fail): in row i, its
+    # closest partner j > i (a pair i takes: j, seeing the lower index i, leaves it)
+    i = int(np.argmax(count))
+    row = rows[i, :count[i]]
+    later = np.nonzero(row > i)[0]
+    q = later[np.argmin(np.linalg.norm(pos[row[later]] - pos[i], axis=1))]
+    row[q], row[-1] = row[-1], row[q]
+    count[i] -= 1
+    _soft_pairs(rows, count, pos, mass, h, kid, acc_p, pot_p)
+    a, p, _ = _clamped_newtonian(pos, mass, h)
+    add_items(acc_p, a)
+    assert np.max(np.linalg.norm(a - a0, axis=1) / np.linalg.norm(a0, axis=1)) > 1e-9
+
+
+@pytest.mark.parametrize("kid", [0, 1])
+def test_pair_list_walk_fully_opened_is_direct_summation_to_float32(kid):
+    # theta = 0 opens every node: the float32 walk sums all pairs (clamped) and the lists
+    # add each softened pair's difference in float64 -> direct summation, to float32's
+    # round-off relative to the sum of the terms' sizes (eps = 6e-8; measured 2026-12-18:
+    # median 6.6e-8, max 5.9e-6, the max at a dense centre where a close pair's separation
+    # is ~1e-2 of its group's extent, which float32's offsets resolve to 6e-8 of)
     pos, mass, h = _star_like(1500)
     pairs = _pairs(pos, mass, h, kid, 64)
-    assert pairs[1].min() > 0
     a0, p0 = direct_gravity(pos, mass, h, kid)
     a, p = tree_gravity(build_tree(pos), pos, mass, h, kid, theta=0.0, pairs=pairs)
-    scale = np.linalg.norm(a0, axis=1)
-    assert np.max(np.linalg.norm(a - a0, axis=1) / scale) < 1e-10
-    np.testing.assert_allclose(p, p0, rtol=1e-12)
+    _, _, size = _clamped_newtonian(pos, mass, h)
+    err = np.linalg.norm(a - a0, axis=1) / size
+    assert np.median(err) < 3e-7
+    assert err.max() < 3e-5
+    np.testing.assert_allclose(p, p0, rtol=2e-6)
 
 
 def test_point_mass_walk_with_pair_softening_is_at_least_as_accurate():
     # at the default theta, the softening from the pairs (every pair in a kernel exactly)
+    # and the float32 sums against the float64 walk that softens its own near pairs
     pos, mass, h = _star_like(8000)
     pairs = _pairs(pos, mass, h)
     tree = build_tree(pos)
@@ -107,11 +155,16 @@ def test_point_mass_walk_with_pair_softening_is_at_least_as_accurate():
     for kw in ({}, {"pairs": pairs}):
         a, p = tree_gravity(tree, pos, mass, h, 0, **kw)
         err = np.linalg.norm(a - a0, axis=1) / np.linalg.norm(a0, axis=1)
-        errs.append((np.sqrt(np.mean(err**2)), err.max()))
+        errs.append((np.sqrt(np.mean(err**2)), np.percentile(err, 99), err.max()))
         assert 0.5 * np.sum(mass * p) == pytest.approx(0.5 * np.sum(mass * p0), rel=1e-3)
-    (rms_kernel, max_kernel), (rms_pairs, max_pairs) = errs
-    assert rms_pairs < rms_kernel  # measured 2.2e-4 against 3.9e-4
-    assert max_pairs < max_kernel  # 2.1e-3 against 2.4e-3
+    (rms_kernel, p99_kernel, max_kernel), (rms_pairs, p99_pairs, max_pairs) = errs
+    # measured 2026-12-18 (groups of <= 48): rms 1.44e-4 against 3.38e-4, 99th percentile
+    # 4.5e-4 against 8.3e-4, max 1.8e-3 against 1.3e-3 (the pair-list walk accepts nodes
+    # within a kernel radius, which the other does not: one particle's worst case, at
+    # theta 0.5's bound)
+    assert rms_pairs < rms_kernel
+    assert p99_pairs < p99_kernel
+    assert max(max_pairs, max_kernel) < 2.5e-3
     with pytest.raises(ValueError, match="incomplete"):
         tree_gravity(tree, pos, mass, h, 0, pairs=(pairs[0][:, :5], pairs[1]))
 
