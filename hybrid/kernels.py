@@ -38,7 +38,7 @@ import numpy as np
 
 __all__ = ["KERNEL_IDS", "MIN_NEIGHBOURS", "kernel_w", "kernel_dwdr", "kernel_w_dwdr_dwdh", "w_unit",
            "dw_unit", "kernel_w_np", "force_factor", "potential_factor", "dphi_dh",
-           "pair_force_factor", "pair_potential_factor"]
+           "pair_force_factor", "pair_potential_factor", "softened_factors"]
 
 KERNEL_IDS = {"wendland_c4": 0, "cubic_spline": 1}
 
@@ -195,3 +195,44 @@ def pair_force_factor(r: float, h_i: float, h_j: float, kid: int) -> float:
 def pair_potential_factor(r: float, h_i: float, h_j: float, kid: int) -> float:
     """The symmetric pair potential factor (P(r, h_i) + P(r, h_j)) / 2, phi_i = -G m_j P_ij."""
     return 0.5 * (potential_factor(r, h_i, kid) + potential_factor(r, h_j, kid))
+
+
+@nb.njit(cache=True, inline="always")
+def softened_factors(r: float, inv_r: float, h: float, inv_h: float, kid: int):
+    """(F, P) = (force_factor(r, h), potential_factor(r, h)) without branches or
+    divisions, for vectorised pair loops (the caller passes 1 / r and 1 / h, shared between
+    a pair's two sides and taken once per particle): f(s) / s^3 and g(s) as polynomials at
+    s clipped to the support (and, for the cubic spline, each piece at s clipped to its own
+    side of 1/2), the Newtonian 1/r^3 and 1/r chosen by selects outside 2h. Finite at r = 0
+    (inv_r = inf: F is then the limit that force_factor's small-r branch gives), which
+    needs error_model="numpy" in the caller. Equal to force_factor and potential_factor to
+    round-off (tests/unit/test_kernels.py)."""
+    inv_big_h = 0.5 * inv_h
+    s = min(r * inv_big_h, 1.0)
+    s2 = s * s
+    if kid == 0:  # Wendland C4: f = s^3 (...), so f / s^3 is the bracket
+        fs3 = 165.0 / 8.0 + s2 * (-231.0 / 2.0 + s2 * (2475.0 / 4.0 + s * (
+            -1155.0 + s * (1925.0 / 2.0 + s * (-396.0 + s * 525.0 / 8.0)))))
+        g = (55.0 / 16.0 + s2 * (-165.0 / 16.0 + s2 * (231.0 / 8.0 + s2 * (
+            -825.0 / 8.0 + s * (165.0 + s * (-1925.0 / 16.0 + s * (44.0 - s * 105.0
+                                                                    / 16.0)))))))
+    else:  # cubic spline: the inner piece at a = min(s, 1/2), the outer at b = max(s, 1/2)
+        a = min(s, 0.5)
+        a2 = a * a
+        b = max(s, 0.5)
+        b2 = b * b
+        inv_b = min(2.0 * h * inv_r, 2.0)  # 1 / max(s, 1/2), s = r / 2h
+        fs3_in = 32.0 / 3.0 + a2 * (-192.0 / 5.0 + 32.0 * a)
+        fs3_out = -inv_b * inv_b * inv_b / 15.0 + 64.0 / 3.0 + b * (-48.0 + b * (
+            192.0 / 5.0 - 32.0 / 3.0 * b))
+        g_in = 14.0 / 5.0 + a2 * (-16.0 / 3.0 + a2 * (48.0 / 5.0 - 32.0 / 5.0 * a))
+        g_out = 16.0 / 5.0 - inv_b / 15.0 + b2 * (-32.0 / 3.0 + b * (16.0 + b * (
+            -48.0 / 5.0 + 32.0 / 15.0 * b)))
+        inner = s < 0.5
+        fs3 = fs3_in if inner else fs3_out
+        g = g_in if inner else g_out
+    inside = r * inv_big_h < 1.0
+    f_in = fs3 * inv_big_h * inv_big_h * inv_big_h
+    f_out = inv_r * inv_r * inv_r
+    p_in = g * inv_big_h
+    return (f_in if inside else f_out), (p_in if inside else inv_r)

@@ -74,7 +74,7 @@ import math
 import numba as nb
 import numpy as np
 
-from hybrid.kernels import pair_force_factor, pair_potential_factor
+from hybrid.kernels import pair_force_factor, pair_potential_factor, softened_factors
 from hybrid.parallel import PASS_ITEMS, add_items, item_range
 from hybrid.tree.neighbours import CHUNK_LEAVES, point_node_dist2
 
@@ -600,53 +600,78 @@ def _walk_lists(pos, mass, h, theta, alpha, a_ref, groups, perm, start, end, lef
                 pot[i] = np.float64(p) + np.float64(fp)
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True, parallel=True, fastmath=True, error_model="numpy")
 def _soft_pairs(rows, count, pos, mass, h, kid, acc_p, pot_p):
     """The softening of every pair inside a kernel, r_ij < 2 max(h_i, h_j), once, both
-    sides: the mean kernel-softened force and potential (hybrid.kernels.pair_force_factor)
+    sides: the mean kernel-softened force and potential (hybrid.kernels.softened_factors)
     minus what _walk_lists gave each side, the Newtonian ones with r clamped at that side's
-    own h (_near_point_masses32). The pairs are those of the SPH force pass (the
-    density pass's gather lists, rows[i, :count[i]]: j != i with r_ij < 2 h_i; a pair in both
-    rows is taken by the lower index, hybrid.sph.forces._forces_lists). Work item t takes
-    the particles item_range(t, N, T) into acc_p[t], pot_p[t] (zeroed here;
-    hybrid.parallel)."""
+    own h (_near_point_masses32). The pairs are those of the SPH force pass (the density
+    pass's gather lists, rows[i, :count[i]]: j != i with r_ij < 2 h_i; a pair in both rows
+    is taken by the lower index, hybrid.sph.forces._forces_lists). Work item t takes the
+    particles item_range(t, N, T) into acc_p[t], pot_p[t] (zeroed here; hybrid.parallel).
+
+    Each row in three loops: its partners' offsets, h and m staged contiguously (the
+    gathers), the factors of both sides in one branch-free loop that LLVM vectorises
+    (a pair the other row takes weighted by 0), then the partners' sides scattered. One
+    row's sums run in a fixed order, so the results do not depend on the thread count."""
     n = h.shape[0]
     n_items = acc_p.shape[0]
+    width = rows.shape[1]
+    inv_h = np.empty(n)  # once per particle, not once per pair
+    for i in nb.prange(n):
+        inv_h[i] = 1.0 / h[i]
     for t in nb.prange(n_items):
         acc, pot = acc_p[t], pot_p[t]
         acc[:, :] = 0.0
         pot[:] = 0.0
+        st = np.empty((7, width))  # dx, dy, dz, h_j, 1 / h_j, m_j, 1 if j < i
+        side = np.empty((2, width))  # j's force and potential factor, times m_i
         lo_i, hi_i = item_range(t, n, n_items)
         for i in range(lo_i, hi_i):
             xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
-            h_i = h[i]
+            h_i, inv_hi = h[i], inv_h[i]
+            m_i = mass[i]
+            c = count[i]
+            for q in range(c):
+                j = rows[i, q]
+                st[0, q] = xi - pos[j, 0]
+                st[1, q] = yi - pos[j, 1]
+                st[2, q] = zi - pos[j, 2]
+                st[3, q] = h[j]
+                st[4, q] = inv_h[j]
+                st[5, q] = mass[j]
+                st[6, q] = 1.0 if j < i else 0.0
             ax = ay = az = 0.0
             p = 0.0
-            for q in range(count[i]):
-                j = rows[i, q]
-                dx = xi - pos[j, 0]
-                dy = yi - pos[j, 1]
-                dz = zi - pos[j, 2]
+            for q in range(c):
+                dx, dy, dz, h_j, inv_hj = st[0, q], st[1, q], st[2, q], st[3, q], st[4, q]
                 r2 = dx * dx + dy * dy + dz * dz
-                r = math.sqrt(r2)
-                if j < i and r < 2.0 * h[j]:
-                    continue  # also in j's row: j takes it
-                # the walk summed the pair as Newtonian with r clamped at the target's own h
-                # (_near_point_masses32): h_i on i's side, h_j on j's
-                f_s = pair_force_factor(r, h_i, h[j], kid)
-                p_s = pair_potential_factor(r, h_i, h[j], kid)
-                inv_ri = 1.0 / max(r, h_i)
-                inv_rj = 1.0 / max(r, h[j])
-                dfi = f_s - inv_ri * inv_ri * inv_ri
-                dfj = f_s - inv_rj * inv_rj * inv_rj
-                ax -= mass[j] * dfi * dx
-                ay -= mass[j] * dfi * dy
-                az -= mass[j] * dfi * dz
-                p -= mass[j] * (p_s - inv_ri)
-                acc[j, 0] += mass[i] * dfj * dx
-                acc[j, 1] += mass[i] * dfj * dy
-                acc[j, 2] += mass[i] * dfj * dz
-                pot[j] -= mass[i] * (p_s - inv_rj)
+                inv_r = 1.0 / math.sqrt(r2)  # the pair's one division (inf at r = 0)
+                r = r2 * inv_r if r2 > 0.0 else 0.0
+                # a pair also in j's row (r < 2 h_j) with j < i: j takes it
+                take = 0.0 if st[6, q] > 0.0 and r < 2.0 * h_j else 1.0
+                fi, pi_ = softened_factors(r, inv_r, h_i, inv_hi, kid)
+                fj, pj = softened_factors(r, inv_r, h_j, inv_hj, kid)
+                f_s = 0.5 * (fi + fj)
+                p_s = 0.5 * (pi_ + pj)
+                # the walk summed the pair as Newtonian with r clamped at the target's own
+                # h (_near_point_masses32): h_i on i's side, h_j on j's
+                inv_ri = min(inv_r, inv_hi)
+                inv_rj = min(inv_r, inv_hj)
+                wi = take * st[5, q]
+                dfi = wi * (f_s - inv_ri * inv_ri * inv_ri)
+                ax -= dfi * dx
+                ay -= dfi * dy
+                az -= dfi * dz
+                p -= wi * (p_s - inv_ri)
+                side[0, q] = take * m_i * (f_s - inv_rj * inv_rj * inv_rj)
+                side[1, q] = take * m_i * (p_s - inv_rj)
+            for q in range(c):
+                j = rows[i, q]
+                acc[j, 0] += side[0, q] * st[0, q]
+                acc[j, 1] += side[0, q] * st[1, q]
+                acc[j, 2] += side[0, q] * st[2, q]
+                pot[j] -= side[1, q]
             acc[i, 0] += ax
             acc[i, 1] += ay
             acc[i, 2] += az

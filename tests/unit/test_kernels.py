@@ -31,3 +31,26 @@ def test_derivatives_match_finite_differences(name):
         fd_h = (kernel_w(r, h + eps, kid) - kernel_w(r, h - eps, kid)) / (2 * eps)
         assert dwdr == pytest.approx(fd_r, abs=1e-7)
         assert dwdh == pytest.approx(fd_h, abs=1e-7)
+
+
+@pytest.mark.parametrize("name", list(KERNEL_IDS))
+def test_branch_free_softening_factors_equal_the_branched_ones(name):
+    # hybrid.gravity.tree._soft_pairs evaluates the softening without branches or
+    # divisions (softened_factors); it must be force_factor / potential_factor to
+    # round-off everywhere: inside the kernel, at both cubic pieces' joint, at 2h, outside,
+    # and at r -> 0 (where force_factor switches to its limit)
+    import math
+
+    from hybrid.kernels import force_factor, potential_factor, softened_factors
+
+    kid = KERNEL_IDS[name]
+    h = 0.37
+    radii = np.concatenate([np.linspace(1e-9, 3 * h, 2001), [0.5 * h, h, 2 * h * (1 - 1e-15),
+                                                             2 * h, 2 * h * (1 + 1e-15)]])
+    for r in radii:
+        f, p = softened_factors(r, 1.0 / r, h, 1.0 / h, kid)
+        assert f == pytest.approx(force_factor(r, h, kid), rel=1e-12), r
+        assert p == pytest.approx(potential_factor(r, h, kid), rel=1e-13), r
+    f0, p0 = softened_factors(0.0, math.inf, h, 1.0 / h, kid)
+    assert f0 == pytest.approx(force_factor(1e-9, h, kid), rel=1e-9)
+    assert p0 == pytest.approx(potential_factor(0.0, h, kid), rel=1e-14)
