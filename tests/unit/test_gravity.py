@@ -182,8 +182,9 @@ def test_relative_opening_criterion_converges_to_direct_summation():
     # the rms error falls with every decade of alpha, at least 3x per decade once the criterion
     # sets the error (below 1e-3; at 1e-2 the conditions b_max < d_min and the kernel
     # radii accept fewer nodes than alpha alone would). Measured rms for alpha = 1e-2 ..
-    # 1e-6: 8.2e-4, 4.7e-4, 1.2e-4, 1.8e-6 (walk groups of <= 24 particles; 1.03e-3,
-    # 4.9e-4, 1.2e-4, 1.8e-6 with the leaves as groups)
+    # 1e-6: 7.3e-4, 4.6e-4, 1.2e-4, 1.8e-6 (walk groups of <= 48 particles, 2026-12-18;
+    # 8.2e-4, 4.7e-4, 1.2e-4, 1.8e-6 with <= 24; 1.03e-3, 4.9e-4, 1.2e-4, 1.8e-6 with the
+    # leaves as groups)
     rms_last = np.inf
     for alpha in (1e-2, 1e-3, 1e-4, 1e-6):
         # theta = 1: the relative test alone (the angle's cap does not bind)
