@@ -5,11 +5,13 @@ the traceless quadrupole Q_ab = sum m (3 x_a x_b - r^2 delta_ab) about the centr
 (shifted to the parent by the parallel-axis rule), the largest h, and b_max, the largest
 distance from the centre of mass to a corner of the node's box.
 
-The walk is done once per group (Barnes 1990): the largest nodes of <= GROUP = 4 LEAF
-particles (hybrid.tree; ~39 on average, which is faster and more accurate than walking
+The walk is done once per group (Barnes 1990): the largest nodes of <= GROUP = 2 LEAF
+particles (hybrid.tree; ~20 on average, which is faster and more accurate than walking
 each leaf, hybrid/tree/kdtree.py). A node is accepted for the whole group when it passes the
 opening criterion (below) at d_min, the distance from its centre of mass to the group's
-box. Softening, two ways:
+box, and d_min exceeds both kernel radii 2 h_max (the group's and the node's). A pair at
+(1 - theta) d_min < r_ij < d_min within a kernel can still sit in an accepted node.
+Softening, two ways:
 
 * with the SPH pair lists (``pairs``, what a run uses; _walk_lists): the walk sums the
   group's accepted nodes and near particles in float32 (below), the near particles as
@@ -17,14 +19,13 @@ box. Softening, two ways:
   (r -> max(r, h_i)); then every pair closer than 2 max(h_i, h_j) gets the difference
   between the kernel-softened pair force and that clamped Newtonian one added exactly, in
   float64, pair by pair, from the lists of the SPH density pass (the way Phantom adds the
-  short-range softening in its neighbour loop). A node is accepted only if its box lies
-  farther than the group's largest h from the group's box, so the clamp never applies
+  short-range softening in its neighbour loop). A node is accepted only if its box also
+  lies farther than the group's largest h from the group's box, so the clamp never applies
   within a multipole and the difference is always the right one;
 * without (a run's first pass, whose lists are not yet complete; _walk): float64
-  throughout, a node is accepted only if d_min also exceeds both kernel radii 2 h_max (the
-  group's and the node's), and the near pairs test the softening themselves, with Barnes
-  1990's per-particle refinement of the near leaves. A pair at (1 - theta) d_min < r_ij <
-  d_min within a kernel can still sit in an accepted node, and is taken as Newtonian.
+  throughout, and the near pairs test the softening themselves, with Barnes 1990's
+  per-particle refinement of the near leaves (the pairs inside accepted nodes are taken as
+  Newtonian).
 
 Precision of the pair-list walk: the group's far nodes and near particles are copied as
 float32 offsets from the group's centre of mass (the offsets taken in float64, so their
@@ -35,9 +36,9 @@ theta = 0 the walk is within 6e-6 (max) and 7e-8 (median) of the same sums in fl
 relative to the sum of the terms' sizes, far below the tree's own error at theta 0.5
 (median 1e-4 of |a| with the relative criterion). The clamp keeps float32 from having to
 cancel a close pair's large Newtonian term against its softened one. Thesis star, N = 2e4,
-cubic spline 40, two threads, 2026-12-18: walk and pair softening 124 -> 73 ms (float32 sums
-2.5x the float64 rate; the near leaves copied from a tree-ordered array instead of gathered
-through perm; no softening test on the pair-list walk's nodes).
+cubic spline 40, two threads, 2026-12-18: walk and pair softening 124 -> ~80 ms (float32
+sums 2.5x the float64 rate; the near leaves copied from a tree-ordered array instead of
+gathered through perm); docs/log/2026-12-18-float32-walk.md.
 
 The opening criterion is one of
 
@@ -178,13 +179,14 @@ def _box_gap2(lo, hi, a, b):
 
 @nb.njit(cache=True)
 def _interaction_lists(group, theta, alpha, a_group, h_group, left, right, lo, hi, mn, com, hmax,
-                       bmax, far, near, stack, box0, soften):
+                       bmax, far, near, stack, box0, clamped):
     """Fill far (accepted nodes) and near (leaves to sum directly) for one group; returns
     (n_far, n_near), which may exceed the buffers (the caller grows them and repeats).
-    soften: a node must also lie outside both kernel radii from the group, d_min > 2 h_max
-    (the walk softens its own near pairs); else (the pair-list walk, _walk_lists) its box
-    must lie beyond the group's largest h of the group's box, so that no particle it holds
-    is within the clamp radius (h_i) of _near_point_masses32 of any particle of the group."""
+    A node must lie outside both kernel radii from the group, d_min > 2 h_max (the group's
+    and the node's). With clamped (the pair-list walk, _walk_lists) its box must also lie
+    beyond the group's largest h of the group's box, so that no particle it holds is within
+    the clamp radius (h_i) of _near_point_masses32 of any particle of the group (d_min is
+    from the node's centre of mass; its box can reach closer)."""
     nf = 0
     nn = 0
     sp = 1
@@ -193,12 +195,10 @@ def _interaction_lists(group, theta, alpha, a_group, h_group, left, right, lo, h
         sp -= 1
         node = stack[sp]
         d2 = point_node_dist2(com[node, 0], com[node, 1], com[node, 2], lo, hi, group, box0)
-        if soften:
-            soft = 2.0 * max(hmax[node], h_group)
-            ok = node != group and _accept(node, d2, soft, theta, alpha, a_group, mn, bmax)
-        else:
-            ok = (node != group and _box_gap2(lo, hi, node, group) > h_group * h_group
-                  and _accept(node, d2, 0.0, theta, alpha, a_group, mn, bmax))
+        soft = 2.0 * max(hmax[node], h_group)
+        ok = node != group and _accept(node, d2, soft, theta, alpha, a_group, mn, bmax)
+        if ok and clamped:
+            ok = _box_gap2(lo, hi, node, group) > h_group * h_group
         if ok:
             if nf < far.shape[0]:
                 far[nf] = node
@@ -301,19 +301,19 @@ def _gather_group(far, nf, near, nn, mn, com, quad, perm, start, end, pos, mass,
 
 @nb.njit(cache=True, inline="always")
 def _group_lists(group, theta, alpha, a_ref, perm, start, end, left, right, lo, hi, mn, com,
-                 hmax, bmax, far, near, stack, box0, soften):
+                 hmax, bmax, far, near, stack, box0, clamped):
     """One group's interaction lists (_interaction_lists, with the group's smallest a_ref),
     the buffers grown as needed: (far, near, nf, nn, number of near particles)."""
     a_group = np.inf
     for k in range(start[group], end[group]):
         a_group = min(a_group, a_ref[perm[k]])
     nf, nn = _interaction_lists(group, theta, alpha, a_group, hmax[group], left, right, lo, hi,
-                                mn, com, hmax, bmax, far, near, stack, box0, soften)
+                                mn, com, hmax, bmax, far, near, stack, box0, clamped)
     if nf > far.shape[0] or nn > near.shape[0]:
         far = np.empty(2 * max(nf, far.shape[0]), np.int64)
         near = np.empty(2 * max(nn, near.shape[0]), np.int64)
         nf, nn = _interaction_lists(group, theta, alpha, a_group, hmax[group], left, right, lo,
-                                    hi, mn, com, hmax, bmax, far, near, stack, box0, soften)
+                                    hi, mn, com, hmax, bmax, far, near, stack, box0, clamped)
     n_near = 0
     for q in range(nn):
         n_near += end[near[q]] - start[near[q]]
@@ -333,7 +333,7 @@ def _group(group, theta, alpha, a_ref, perm, start, end, left, right, lo, hi, mn
     periodic)."""
     far, near, nf, nn, n_near = _group_lists(group, theta, alpha, a_ref, perm, start, end, left,
                                              right, lo, hi, mn, com, hmax, bmax, far, near,
-                                             stack, box0, True)
+                                             stack, box0, False)
     if nf > fb.shape[1]:
         fb = np.empty((10, 2 * nf))
     if nn + 1 > noff.shape[0]:
@@ -349,7 +349,7 @@ def _group(group, theta, alpha, a_ref, perm, start, end, left, right, lo, hi, mn
 @nb.njit(cache=True)
 def _group32(group, theta, alpha, a_ref, perm, start, end, left, right, lo, hi, mn, com, quad,
              hmax, bmax, ts, far, near, stack, fb, nbuf, box0):
-    """The pair-list walk's group (_group_lists without the softening test): its far nodes
+    """The pair-list walk's group (_group_lists with the clamp's box test): its far nodes
     (centre of mass, mass, quadrupole) into fb (10, .) and its near particles (x, y, z, m)
     into nbuf (4, .), both float32, positions as offsets from the group's centre of mass
     (taken in float64, so the offsets keep float32's relative precision however far the
@@ -358,7 +358,7 @@ def _group32(group, theta, alpha, a_ref, perm, start, end, left, right, lo, hi, 
     n_near."""
     far, near, nf, nn, n_near = _group_lists(group, theta, alpha, a_ref, perm, start, end, left,
                                              right, lo, hi, mn, com, hmax, bmax, far, near,
-                                             stack, box0, False)
+                                             stack, box0, True)
     if nf > fb.shape[1]:
         fb = np.empty((10, 2 * nf), np.float32)
     if n_near > nbuf.shape[1]:

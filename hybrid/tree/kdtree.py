@@ -24,13 +24,15 @@ __all__ = ["Tree", "build_tree", "refit_tree", "node_hmax", "LEAF"]
 
 LEAF = 12
 # Largest group of the gravity walk (one interaction list per group; Barnes 1990). Nodes of
-# up to 4 LEAF particles (~39 on average). With the walk's float32 sums (2026-12-18,
-# hybrid.gravity.tree) the lists cost as much as the sums and larger groups pay: thesis star
-# at N = 2e4 (unrelaxed), cubic spline 40, relative opening, 2 threads, walk + pair
-# softening 78 ms with 2 LEAF (1024 groups), 71 with 4 LEAF (512), 72 with 8 LEAF (256);
-# median force error 1.33e-4 / 1.08e-4 / 8.2e-5 (a larger group box opens more nodes).
-# Before the float32 sums 2 LEAF was best (docs/log/2026-12-14-performance.md).
-GROUP = 4 * LEAF
+# up to 2 LEAF particles (~20 on average) instead of the leaves (~10): thesis polytrope,
+# N = 2e4, cubic spline 40, theta 0.5, 2 threads, interleaved: walk + pair softening 53.3 ->
+# 47.6 ms (48 particles: 53.2, 96: 68.6 ms), median force error 3.5e-4 -> 2.9e-4 (a larger
+# group box opens more nodes), 99th percentile 2.4e-3 -> 1.9e-3
+# (docs/log/2026-12-14-performance.md). With the walk's float32 sums (2026-12-18) groups of
+# 4 LEAF were 9% faster still and more accurate in force, but the thesis encounter's energy
+# error at Courant 0.1 (N = 1000, t = 0..8) rose from 1.9e-6 to 3.4e-6 (6.4e-6 together
+# with nodes accepted inside the kernel radii): docs/log/2026-12-18-float32-walk.md.
+GROUP = 2 * LEAF
 
 
 class Tree(NamedTuple):

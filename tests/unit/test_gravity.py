@@ -158,13 +158,11 @@ def test_point_mass_walk_with_pair_softening_is_at_least_as_accurate():
         errs.append((np.sqrt(np.mean(err**2)), np.percentile(err, 99), err.max()))
         assert 0.5 * np.sum(mass * p) == pytest.approx(0.5 * np.sum(mass * p0), rel=1e-3)
     (rms_kernel, p99_kernel, max_kernel), (rms_pairs, p99_pairs, max_pairs) = errs
-    # measured 2026-12-18 (groups of <= 48): rms 1.44e-4 against 3.38e-4, 99th percentile
-    # 4.5e-4 against 8.3e-4, max 1.8e-3 against 1.3e-3 (the pair-list walk accepts nodes
-    # within a kernel radius, which the other does not: one particle's worst case, at
-    # theta 0.5's bound)
+    # measured 2026-12-18: rms 1.40e-4 against 3.53e-4, 99th percentile 4.3e-4 against
+    # 8.7e-4, max 2.1e-3 against 2.4e-3
     assert rms_pairs < rms_kernel
     assert p99_pairs < p99_kernel
-    assert max(max_pairs, max_kernel) < 2.5e-3
+    assert max_pairs < max_kernel
     with pytest.raises(ValueError, match="incomplete"):
         tree_gravity(tree, pos, mass, h, 0, pairs=(pairs[0][:, :5], pairs[1]))
 
@@ -182,9 +180,8 @@ def test_relative_opening_criterion_converges_to_direct_summation():
     # the rms error falls with every decade of alpha, at least 3x per decade once the criterion
     # sets the error (below 1e-3; at 1e-2 the conditions b_max < d_min and the kernel
     # radii accept fewer nodes than alpha alone would). Measured rms for alpha = 1e-2 ..
-    # 1e-6: 7.3e-4, 4.6e-4, 1.2e-4, 1.8e-6 (walk groups of <= 48 particles, 2026-12-18;
-    # 8.2e-4, 4.7e-4, 1.2e-4, 1.8e-6 with <= 24; 1.03e-3, 4.9e-4, 1.2e-4, 1.8e-6 with the
-    # leaves as groups)
+    # 1e-6: 8.2e-4, 4.7e-4, 1.2e-4, 1.8e-6 (walk groups of <= 24 particles; 7.3e-4, 4.6e-4,
+    # 1.2e-4, 1.8e-6 with <= 48; 1.03e-3, 4.9e-4, 1.2e-4, 1.8e-6 with the leaves as groups)
     rms_last = np.inf
     for alpha in (1e-2, 1e-3, 1e-4, 1e-6):
         # theta = 1: the relative test alone (the angle's cap does not bind)

@@ -73,8 +73,7 @@ def test_gravity_groups_partition_particles():
     # largest: a group's parent holds more than GROUP
     parent = {int(c): p for p in np.flatnonzero(t.left >= 0) for c in (t.left[p], t.right[p])}
     assert all(t.end[parent[n]] - t.start[parent[n]] > GROUP for n in g if n in parent)
-    # about GROUP / LEAF leaves each (4: 12 particles to a leaf, 48 to a group)
-    assert 3.0 < len(t.leaves) / len(g) < 5.0
+    assert 1.5 < 5000 / len(g) / (5000 / len(t.leaves)) < 2.5  # about twice a leaf
 
 
 def test_refitted_tree_finds_the_same_neighbours():
