@@ -269,20 +269,28 @@ def _node_multipole(x, y, z, node, mn, com, quad, quadrupole):
 
 
 @nb.njit(cache=True, inline="always")
+def _copy_far(far, nf, mn, com, quad, fb, cx, cy, cz):
+    """The group's far nodes into fb (10, .): centre of mass less (cx, cy, cz), mass and
+    quadrupole, in fb's precision (the float64 walk passes the origin, the float32 walk the
+    group's centre of mass)."""
+    for q in range(nf):
+        node = far[q]
+        fb[0, q] = com[node, 0] - cx
+        fb[1, q] = com[node, 1] - cy
+        fb[2, q] = com[node, 2] - cz
+        fb[3, q] = mn[node]
+        for c in range(6):
+            fb[4 + c, q] = quad[node, c]
+
+
+@nb.njit(cache=True, inline="always")
 def _gather_group(far, nf, near, nn, mn, com, quad, perm, start, end, pos, mass, h, fb, noff,
                   nbuf, nidx):
     """Copy the group's far nodes (centre of mass, mass, quadrupole) into fb (10, nf) and the
     particles of its near leaves (x, y, z, m, h and index) into nbuf (5, .), nidx, leaf q's
     slice being noff[q]:noff[q + 1], so every particle of the group then reads them in
     sequence (the buffers must be large enough)."""
-    for q in range(nf):
-        node = far[q]
-        fb[0, q] = com[node, 0]
-        fb[1, q] = com[node, 1]
-        fb[2, q] = com[node, 2]
-        fb[3, q] = mn[node]
-        for c in range(6):
-            fb[4 + c, q] = quad[node, c]
+    _copy_far(far, nf, mn, com, quad, fb, 0.0, 0.0, 0.0)
     o = 0
     for q in range(nn):
         node = near[q]
@@ -364,14 +372,7 @@ def _group32(group, theta, alpha, a_ref, perm, start, end, left, right, lo, hi, 
     if n_near > nbuf.shape[1]:
         nbuf = np.empty((4, 2 * n_near), np.float32)
     cx, cy, cz = com[group, 0], com[group, 1], com[group, 2]
-    for q in range(nf):
-        node = far[q]
-        fb[0, q] = com[node, 0] - cx
-        fb[1, q] = com[node, 1] - cy
-        fb[2, q] = com[node, 2] - cz
-        fb[3, q] = mn[node]
-        for c in range(6):
-            fb[4 + c, q] = quad[node, c]
+    _copy_far(far, nf, mn, com, quad, fb, cx, cy, cz)
     o = 0
     for q in range(nn):
         node = near[q]
