@@ -239,6 +239,8 @@ class Simulation:
             self.scene.run.max_steps, st.steps + max_steps)
         split = self.bridge.state
         while st.t < t_target and st.steps < stop:
+            if self._accrete(st.dt):
+                split = self.bridge.state   # new forces without the swallowed gas
             dt, dt_sub = split.dt_next, split.dt_sub_next
             if not (math.isfinite(dt) and math.isfinite(dt_sub) and dt > 0.0):
                 # every limit gave nan, or none limits the step (no sound speed, no force):
@@ -305,7 +307,6 @@ class Simulation:
             self._fast_forces()
             bridge.substep(gas, self.points, k + 1, (k + 1) * h, half, h)
             self._kick_fast(0.5 * h, k + 1)
-        self._accrete(dt)
         # the slow forces need v and u at the end of the step: predict them with the old
         # derivatives
         v_half, u_half = gas.vel.copy(), gas.u.copy()
@@ -338,23 +339,35 @@ class Simulation:
                                             and np.isfinite(self.points.velocities()).all()):
             self._crash("non-finite point-mass position or velocity")
 
-    def _accrete(self, dt: float) -> None:
-        """Let the stages that take gas out (a sink, hybrid.bh.sink) do so, after the drift
-        and before the closing forces: the closing forces then see only the gas that is
-        left, so every force of the step is a sum of equal and opposite pairs. The fast
-        forces are evaluated again for the grown BH and the gas that is left (what the next
-        step's first kick uses)."""
+    def _accrete(self, dt: float) -> bool:
+        """Let the stages that take gas out (a sink, hybrid.bh.sink) do so between two
+        steps, where the state is synchronised (every kick of the step that ended is done;
+        ``dt`` is its length, over which the gas fell in). Every force is then evaluated
+        again without the swallowed particles and the split chosen anew, so the step that
+        follows starts from forces that are sums of equal and opposite pairs of the gas
+        that is left. Returns whether anything was swallowed.
+
+        Why between steps: the energy a swallowed particle takes out (e_acc_cum) is then
+        its energy at a synchronised state. Taken after the drift and before the closing
+        slow kick (until 2026-12-18), the particle and its neighbours missed half a slow
+        kick, an error of first order in the step: thesis_sink, N = 400, S at alpha_E =
+        100, t = 12..15 (benchmarks/accuracy/ledger_audit.py), the steps that swallowed
+        changed e_tot + e_acc_cum - e_fb_cum by +9.5e-4 / +4.9e-4 / +2.6e-4 E_unit at
+        sph.courant 0.3 / 0.15 / 0.075, 5-9x what all the other steps did. The price is
+        one more slow force evaluation on each step that swallows."""
         gone = []
         for stage in self.stages.forces:
             idx = stage.accrete(self.state.gas, self.points, self.state, dt)
             if idx is not None and len(idx):
                 gone.append(idx)
-        if gone:
-            keep = np.setdiff1d(np.arange(self.state.gas.n), np.concatenate(gone))
-            if keep.size == 0:
-                self._crash("the sink swallowed all the gas")
-            self._take(keep)
-            self._fast_forces()
+        if not gone:
+            return False
+        keep = np.setdiff1d(np.arange(self.state.gas.n), np.concatenate(gone))
+        if keep.size == 0:
+            self._crash("the sink swallowed all the gas")
+        self._take(keep)
+        self._forces()
+        return True
 
     def _forces(self) -> None:
         """All forces at the current state, and the split of the next step."""

@@ -80,10 +80,11 @@ class Stage:
         return None
 
     def accrete(self, gas, points, run, dt: float):
-        """After the step's drift, before its closing forces: the indices of the gas
-        particles this stage takes out of the gas (a sink swallowing them, having handed
-        their mass, momentum and energy to the point masses and the run's ledgers), or None.
-        The driver removes them from the gas, every stage and the split."""
+        """Between two steps, at a synchronised state (dt: the length of the step that
+        ended): the indices of the gas particles this stage takes out of the gas (a sink
+        swallowing them, having handed their mass, momentum and energy to the point masses
+        and the run's ledgers), or None. The driver removes them from the gas, every stage
+        and the split, and evaluates every force again."""
         return None
 
     def end_step(self, run, dt: float) -> None:

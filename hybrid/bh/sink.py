@@ -12,9 +12,11 @@ swallowed
   |(x - x_BH) x (v - v_BH)| < sqrt(G M r_acc).
 
 The checks use the point masses unsoftened (the sink's own criterion, BBP95), and the state
-the driver hands over: after the step's drift and its last coupling kick, before the closing
-slow kick (hybrid.driver), so the closing forces are evaluated without the swallowed
-particles and every force of the step stays a sum of equal and opposite pair forces.
+the driver hands over between two steps, where every kick is done and the state is
+synchronised (hybrid.driver.Simulation._accrete): the energy a particle takes out is its
+energy at that state, and every force is evaluated again without the swallowed particles
+before the next step, so each force of a step stays a sum of equal and opposite pair
+forces.
 
 What a swallow does, one particle at a time, nearest first (mass m, BH mass M):
 
@@ -35,7 +37,7 @@ What a swallow does, one particle at a time, nearest first (mass m, BH mass M):
   in the merge, mu |v - v_BH|^2 / 2, is part of it.
 
 The removed particles leave every gas array (the driver takes them out of the gas, the
-stages and the split; hybrid.driver.Simulation._remove). ``mdot`` is the mass swallowed over
+stages and the split; hybrid.driver.Simulation._accrete). ``mdot`` is the mass swallowed over
 the last step per unit time: with accretion.rate = "sink" it powers the feedback instead of
 the Bondi-Hoyle rate (hybrid.bh.stage).
 """

@@ -70,7 +70,8 @@ class AccretionFeedback(Stage):
     def __init__(self, scene, units, model, kid: int, sink=None):
         acc = scene.accretion
         # accretion.rate = "sink": the sink stage (hybrid.bh.sink) whose swallowed mass per
-        # step is the rate (it acts before the closing forces, so its mdot is this step's)
+        # step is the rate (it acts between steps: its mdot is the mass that fell in over the
+        # step before, and powers this step's heating)
         self.sink = sink if acc.rate == "sink" else None
         self.p = acc
         self.model = model

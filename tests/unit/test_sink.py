@@ -147,10 +147,11 @@ def test_scene_keys_of_the_sink():
 def test_gas_falls_onto_the_sink(tmp_path):
     """A small unrelaxed star plunges to periastron 0.3 past a BH with r_acc = 0.3: mass (gas + BH) kept to round-off, momentum to
     round-off, the BH grows by what the gas lost, the snapshots hold fewer particles, and
-    e_tot + e_acc_cum varies by 2.5x its measured 1.7e-3 of e_acc_cum at most while e_tot
-    alone moves by 90% of |E| (2026-12-17: the scheme's error, 4.7e-4 at half the Courant
-    factor, second order; without the neighbours' softening jump in the ledger it was 1.1e-2
-    at either step)."""
+    e_tot + e_acc_cum varies by 1.5x its measured 9.2e-4 of e_acc_cum at most while e_tot
+    alone moves by 90% of |E| (2026-12-18, the sink acting between steps: the scheme's
+    error, 2.06e-4 at half the Courant factor, second order; swallowing before the closing
+    slow kick it was 1.7e-3 and 4.7e-4, and without the neighbours' softening jump in the
+    ledger 1.1e-2 at either step)."""
     from hybrid.io.snapshot import read_snapshot
 
     sets = ["star.n_particles=300", "star.relax=false", "orbit.periastron=0.3",
@@ -169,7 +170,7 @@ def test_gas_falls_onto_the_sink(tmp_path):
     assert np.max(np.abs(np.c_[d["px"], d["py"], d["pz"]])) < 1e-12 * p_scale
     e = d["e_tot"] + d["e_acc_cum"]
     assert abs(d["e_acc_cum"][-1]) > 0.5 * abs(e[0])
-    assert np.ptp(e) < 2.5 * 1.7e-3 * abs(d["e_acc_cum"][-1])
+    assert np.ptp(e) < 1.5 * 9.2e-4 * abs(d["e_acc_cum"][-1])
     snaps = sorted((tmp_path / "run" / "snapshots").glob("snap_*.h5"))
     assert read_snapshot(snaps[-1])["gas"]["Masses"].shape[0] == sim.gas.n
 
