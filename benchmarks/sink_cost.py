@@ -1,0 +1,78 @@
+"""What the sink costs a run: the share of wall time spent between steps swallowing gas and
+evaluating every force again for the gas that is left (hybrid.driver.Simulation._accrete).
+
+    python benchmarks/sink_cost.py [--scene data/scenes/thesis_sink.toml] [--n 10000]
+        [--t-end 60] [--bins 0,10,20,40,60] [--set KEY=VALUE ...]
+
+Runs the scene in memory (no output files) and prints, per stretch of t: the steps, the
+steps that swallowed, the particles swallowed, the wall time of the stretch and the share of
+it spent in the swallows and their force evaluations.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+import hybrid
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scene", default=str(ROOT / "data" / "scenes" / "thesis_sink.toml"))
+    ap.add_argument("--n", type=int, default=10000)
+    ap.add_argument("--t-end", type=float, default=60.0)
+    ap.add_argument("--bins", default="0,10,20,40,60")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    a = ap.parse_args()
+    scene = hybrid.Scene.from_toml(a.scene, [f"star.n_particles={a.n}",
+                                             f"run.t_end={a.t_end}", *a.set])
+    sim = hybrid.Simulation(scene, None)
+    log = []   # (t at the call, seconds, particles swallowed) per swallowing call
+    accrete = sim._accrete
+
+    def timed(dt):
+        n0, t0 = sim.state.n_acc, time.perf_counter()
+        took = accrete(dt)
+        if took:
+            log.append((sim.state.t, time.perf_counter() - t0, sim.state.n_acc - n0))
+        return took
+
+    sim._accrete = timed
+    steps = []   # (t after the step, wall clock after the step)
+    step = sim._step
+
+    def counted(*args, **kw):
+        step(*args, **kw)
+        steps.append((args[1], time.perf_counter()))
+
+    sim._step = counted
+    t_start = time.perf_counter()
+    sim.run()
+    bins = [float(x) for x in a.bins.split(",")]
+    t_steps = np.array([s[0] for s in steps])
+    clock = np.array([s[1] for s in steps])
+    acc = np.array(log) if log else np.zeros((0, 3))
+    print(f"{a.scene}, N = {a.n}, t = 0..{a.t_end:g}: {len(steps)} steps, "
+          f"{acc.shape[0]} swallowing, {int(acc[:, 2].sum())} particles swallowed, "
+          f"{clock[-1] - t_start:.0f} s")
+    print("| t | steps | swallowing steps | particles | wall s | share in swallows |")
+    print("|---|---|---|---|---|---|")
+    for lo, hi in zip(bins[:-1], bins[1:]):
+        sel = (t_steps > lo) & (t_steps <= hi)
+        if not sel.any():
+            continue
+        k = np.flatnonzero(sel)
+        wall = clock[k[-1]] - (clock[k[0] - 1] if k[0] > 0 else t_start)
+        # a swallow at the start of a step belongs to the step that follows it
+        s = (acc[:, 0] >= lo) & (acc[:, 0] < hi)
+        print(f"| {lo:g}-{hi:g} | {int(sel.sum())} | {int(s.sum())} | {int(acc[s, 2].sum())} "
+              f"| {wall:.1f} | {acc[s, 1].sum() / wall:.3f} |")
+
+
+if __name__ == "__main__":
+    main()
