@@ -106,8 +106,11 @@ def late_slopes(runs: dict, stretch=LATE) -> list[dict]:
         slope = float(np.polyfit(t[sel], e[sel], 1)[0])
         e_fb = float(np.mean(r.diag["edot_fb"][sel]))
         # what reached the gas: S and T deposit nothing while their set is empty (a kernel
-        # reaching the BH from beyond R_fb), so this can be below Edot_fb
-        e_dep = float(np.mean(r.diag["edot_fb_deposited"][sel]))
+        # reaching the BH from beyond R_fb), so this can be below Edot_fb. The slope of the
+        # ledger e_fb_cum (the trapezoid of what the kicks gave the gas, step by step), not
+        # the mean of the rows' instantaneous edot_fb_deposited (a sample every
+        # diagnostics_dt of a rate that switches on and off between steps)
+        e_dep = float(np.polyfit(t[sel], r.diag["e_fb_cum"][sel], 1)[0])
         rows.append(dict(name=name, t0=lo, t1=hi, slope=slope, edot_fb=e_fb,
                          edot_dep=e_dep,
                          ratio=slope / e_fb if e_fb else float("nan"),
@@ -172,7 +175,7 @@ def report(a, methods) -> str:
             lines += ["**Table 4.1** (alpha_E = 100; slope of E = e_tot + e_acc_cum by least squares over "
                       "the stretch, E_unit per t_unit; the thesis's in brackets)", "",
                       "| member | stretch t | slope of E | mean Edot_fb | slope / Edot_fb "
-                      "| mean Edot_fb deposited | slope / deposited | slope / abs(E0) |",
+                      "| slope of e_fb_cum (deposited) | slope / deposited | slope / abs(E0) |",
                       "|---|---|---|---|---|---|---|---|"]
             for row in rows:
                 model = row["name"].split("-")[0]
