@@ -3,10 +3,9 @@ time and take, after every step, E = e_tot + e_acc_cum - e_fb_cum with the self-
 E_pot summed directly (hybrid.analysis.diagnostics.conserved_energy_direct), so that its
 change over a step is the step's own error (no walk's potential error in it).
 
-    python benchmarks/accuracy/ledger_audit.py RUN_DIR [--t 50] [--out runs/ledger_audit]
-        [--csv FILE]
+    python benchmarks/accuracy/ledger_audit.py RUN_DIR [--t 50] [--csv FILE]
 
-The run continues in a copy (OUT/<run name>), RUN_DIR is not touched. Per step it records
+The run continues with its outputs in a scratch directory; RUN_DIR is not touched. Per step it records
 dE, the feedback the ledger booked (dt/2 (D_start + D_end)), whether the model's set was
 empty at either end, the swallows, the fast particles and how much of the heating they
 received, and prints dE summed by class of step (steps with a swallow, steps where the set
@@ -16,26 +15,21 @@ fraction of the booked feedback. With --csv the per-step table is written too.
 from __future__ import annotations
 
 import argparse
-import shutil
+import tempfile
 from pathlib import Path
 
 import numpy as np
 
 import hybrid
 from hybrid.analysis.diagnostics import conserved_energy_direct
-from hybrid.io.checkpoint import read_checkpoint
 
 
-def audit(run_dir: Path, t_span: float, out: Path) -> dict[str, np.ndarray]:
-    copy = out / run_dir.name
-    if copy.exists():
-        shutil.rmtree(copy)
-    copy.mkdir(parents=True)
-    for name in ("scene.toml", "checkpoint.h5", "diagnostics.csv"):
-        shutil.copy2(run_dir / name, copy / name)
-    t_end = read_checkpoint(copy / "checkpoint.h5")[0].t + t_span
-    sim = hybrid.Simulation.from_checkpoint(copy, [f"run.t_end={t_end}"])
-    acc, sink = sim.stages.accretion, sim.stages.sink
+def audit(run_dir: Path, t_span: float) -> dict[str, np.ndarray]:
+    # the continuation's outputs go to a scratch directory, not RUN_DIR
+    scratch = tempfile.TemporaryDirectory(prefix="ledger_audit_")
+    sim = hybrid.Simulation.from_checkpoint(run_dir, ["run.t_end=1e5"], out=scratch.name)
+    t_end = sim.t + t_span
+    acc = sim.stages.accretion
     st = sim.state
     rows = {k: [] for k in ("t", "dt", "de", "booked", "d_start", "d_end", "swallowed",
                             "de_acc", "n_fast", "fb_fast", "n_fb", "n_gas")}
@@ -61,6 +55,7 @@ def audit(run_dir: Path, t_span: float, out: Path) -> dict[str, np.ndarray]:
         rows["n_gas"].append(gas.n)
         e_prev = e
     sim.close()
+    scratch.cleanup()
     return {k: np.asarray(v) for k, v in rows.items()}
 
 
@@ -95,10 +90,9 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("run_dir", type=Path)
     ap.add_argument("--t", type=float, default=50.0, help="t_unit to continue for")
-    ap.add_argument("--out", type=Path, default=Path("runs/ledger_audit"))
     ap.add_argument("--csv", type=Path)
     a = ap.parse_args()
-    r = audit(a.run_dir, a.t, a.out)
+    r = audit(a.run_dir, a.t)
     print("\n".join(summary(r)))
     if a.csv is not None:
         names = list(r)
