@@ -342,8 +342,9 @@ class Simulation:
     def _accrete(self, dt: float) -> bool:
         """Let the stages that take gas out (a sink, hybrid.bh.sink) do so between two
         steps, where the state is synchronised (every kick of the step that ended is done;
-        ``dt`` is its length, over which the gas fell in). Every force is then evaluated
-        again without the swallowed particles and the split chosen anew, so the step that
+        ``dt`` is its length, over which the gas fell in). The forces are then brought up
+        to date for the gas that is left (``_forces_without``; a full evaluation when a
+        slow stage cannot do that locally) and the split chosen anew, so the step that
         follows starts from forces that are sums of equal and opposite pairs of the gas
         that is left. Returns whether anything was swallowed.
 
@@ -353,8 +354,7 @@ class Simulation:
         kick, an error of first order in the step: thesis_sink, N = 400, S at alpha_E =
         100, t = 12..15 (benchmarks/accuracy/ledger_audit.py), the steps that swallowed
         changed e_tot + e_acc_cum - e_fb_cum by +9.5e-4 / +4.9e-4 / +2.6e-4 E_unit at
-        sph.courant 0.3 / 0.15 / 0.075, 5-9x what all the other steps did. The price is
-        one more slow force evaluation on each step that swallows."""
+        sph.courant 0.3 / 0.15 / 0.075, 5-9x what all the other steps did."""
         gone = []
         for stage in self.stages.forces:
             idx = stage.accrete(self.state.gas, self.points, self.state, dt)
@@ -362,12 +362,46 @@ class Simulation:
                 gone.append(idx)
         if not gone:
             return False
-        keep = np.setdiff1d(np.arange(self.state.gas.n), np.concatenate(gone))
+        gone = np.unique(np.concatenate(gone))
+        keep = np.setdiff1d(np.arange(self.state.gas.n), gone)
         if keep.size == 0:
             self._crash("the sink swallowed all the gas")
-        self._take(keep)
-        self._forces()
+        if self.bridge.state is not None and all(s.LOCAL_REMOVAL for s in self.stages.slow):
+            self._forces_without(gone, keep)
+        else:
+            self._take(keep)
+            self._forces()
         return True
+
+    def _forces_without(self, gone: np.ndarray, keep: np.ndarray) -> None:
+        """The forces of the last evaluation brought up to date for the gas without
+        ``gone``, as a new evaluation would give them, at the cost of the pairs the removal
+        changes: the slow stages take out the terms of the gone particles and of those
+        whose density sum held one (``near``: their h changes), the gas is reduced, the
+        hydro sums those densities again and the stages add their terms back (Stage.
+        before_removal, after_removal); then the fast forces and the split as after any
+        evaluation. The hydro's pair forces are the full pass's to the density solver's
+        tolerance (~1e-6), the self-gravity differs from a new walk by the tree's error on
+        the gone particles' pull; every part stays a sum of equal and opposite pairs.
+
+        Why: a swallow came about every other step of the thesis_sink run's late phase,
+        and a full evaluation each time took 19.7% of its wall time (N = 1e4, t = 0..60,
+        2026-12-18, benchmarks/sink_cost.py); the local form costs O(N) per gone particle
+        plus the pairs of its ~N_ngb neighbours."""
+        gas, sp = self.state.gas, self.bridge.state
+        # every slow stage's full forces of the last evaluation (the split took its fast
+        # part out of gas.acc, gas.du)
+        gas.acc += sp.acc_fast
+        gas.du += sp.du_fast
+        near = self.hydro.density_neighbours(gas, gone)
+        for stage in self.stages.slow:
+            stage.before_removal(gas, self.points, gone, near)
+        self._take(keep)
+        near = np.flatnonzero(near[keep])
+        for stage in self.stages.slow:
+            stage.after_removal(gas, self.points, near, keep)
+        self._fast_forces()
+        self.bridge.split(gas, self.points)
 
     def _forces(self) -> None:
         """All forces at the current state, and the split of the next step."""

@@ -84,8 +84,27 @@ class Stage:
         ended): the indices of the gas particles this stage takes out of the gas (a sink
         swallowing them, having handed their mass, momentum and energy to the point masses
         and the run's ledgers), or None. The driver removes them from the gas, every stage
-        and the split, and evaluates every force again."""
+        and the split, and brings every force up to date (before_removal, after_removal;
+        a full evaluation when a slow stage has no LOCAL_REMOVAL)."""
         return None
+
+    #: slow stages: whether ``before_removal`` / ``after_removal`` bring the stage's part of
+    #: gas.acc, gas.du up to date after a sink swallowed gas, without a full compute. The
+    #: driver evaluates every force again when any slow stage cannot (the safe default).
+    LOCAL_REMOVAL: bool = False
+
+    def before_removal(self, gas, points, gone, near) -> None:
+        """Slow stages, between steps, before the particles ``gone`` (int indices) leave
+        the gas: take out of gas.acc and gas.du (which hold every slow stage's full forces
+        of the last compute here) the stage's terms that the removal changes. ``near``
+        (N,) bool: the particles left whose density sum holds a gone particle (their h, rho
+        change)."""
+
+    def after_removal(self, gas, points, near, keep) -> None:
+        """After the gas was reduced to the old indices ``keep`` (in their new order):
+        add the terms of the stage for the new state back; ``near``: the particles of
+        before_removal in the new numbering (int indices). Called in stage order, so the
+        hydro's densities are new when the later stages run."""
 
     def end_step(self, run, dt: float) -> None:
         """After a step of dt: book what the stage injected into or removed from the gas

@@ -14,9 +14,10 @@ swallowed
 The checks use the point masses unsoftened (the sink's own criterion, BBP95), and the state
 the driver hands over between two steps, where every kick is done and the state is
 synchronised (hybrid.driver.Simulation._accrete): the energy a particle takes out is its
-energy at that state, and every force is evaluated again without the swallowed particles
-before the next step, so each force of a step stays a sum of equal and opposite pair
-forces.
+energy at that state, and every force is brought up to date without the swallowed
+particles before the next step (Simulation._forces_without: the pairs the swallow changes,
+as a new evaluation would give them), so each force of a step stays a sum of equal and
+opposite pair forces.
 
 What a swallow does, one particle at a time, nearest first (mass m, BH mass M):
 
@@ -189,6 +190,9 @@ class Sink(Stage):
     def references(self) -> tuple[str, ...]:
         return ("Bate, Bonnell & Price 1995, MNRAS 277, 362, sec. 2.3 (accretion checks)",
                 "Price et al. 2018, PASA 35, e031, sec. 2.8.2 (Phantom's sink particles)")
+
+    # no forces of its own to bring up to date after a swallow
+    LOCAL_REMOVAL = True
 
     def accrete(self, gas, points, run, dt: float):
         """Swallow what the checks select: the BH takes mass, momentum and spin, the

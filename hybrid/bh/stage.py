@@ -131,6 +131,17 @@ class AccretionFeedback(Stage):
         self._deposited_start = self.deposited if self._deposited_start is None else previous
         gas.du += gas.du_fb
 
+    # a sink's swallow: the heating is taken out and shared again among the gas left
+    LOCAL_REMOVAL = True
+
+    def before_removal(self, gas, points, gone, near) -> None:
+        gas.du -= gas.du_fb
+
+    def after_removal(self, gas, points, near, keep) -> None:
+        """The rates and the sharing at the new state (the hydro's densities are new), as
+        the full evaluation would do: ``compute`` again."""
+        self.compute(gas, points)
+
     # the gas state at the BH of the last compute (its diagnostics columns), as checkpoint
     # scalars: a resumed run measures what the run measured when it stopped
     _GAS_STATE = ("rho", "cs2", "vrel2", "n_kernels")

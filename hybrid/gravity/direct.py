@@ -13,7 +13,7 @@ import numpy as np
 
 from hybrid.kernels import pair_force_factor, pair_potential_factor
 
-__all__ = ["direct_gravity"]
+__all__ = ["direct_gravity", "removal_change"]
 
 
 @nb.njit(cache=True, parallel=True)
@@ -47,3 +47,75 @@ def direct_gravity(pos, mass, h, kid: int, G: float = 1.0):
     _direct(np.ascontiguousarray(pos, np.float64), np.ascontiguousarray(mass, np.float64),
             np.ascontiguousarray(h, np.float64), int(kid), acc, pot)
     return G * acc, G * pot
+
+
+@nb.njit(cache=True, parallel=True)
+def _removal_change(pos, mass, h_old, h_new, changed, is_changed, gpos, gmass, gh, kid, acc,
+                    pot):
+    n = pos.shape[0]
+    for i in nb.prange(n):
+        xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
+        ax = ay = az = 0.0
+        p = 0.0
+        # the gone particles' pull, with the softenings of the pass that summed it
+        for g in range(gpos.shape[0]):
+            dx = xi - gpos[g, 0]
+            dy = yi - gpos[g, 1]
+            dz = zi - gpos[g, 2]
+            r = math.sqrt(dx * dx + dy * dy + dz * dz)
+            f = gmass[g] * pair_force_factor(r, h_old[i], gh[g], kid)
+            ax += f * dx
+            ay += f * dy
+            az += f * dz
+            p += gmass[g] * pair_potential_factor(r, h_old[i], gh[g], kid)
+        # the pairs whose softening changed: with a changed particle (every pair of one)
+        m = n if is_changed[i] else changed.shape[0]
+        for q in range(m):
+            k = q if is_changed[i] else changed[q]
+            if k == i:
+                continue
+            dx = xi - pos[k, 0]
+            dy = yi - pos[k, 1]
+            dz = zi - pos[k, 2]
+            r2 = dx * dx + dy * dy + dz * dz
+            reach = 2.0 * max(max(h_old[i], h_new[i]), max(h_old[k], h_new[k]))
+            if r2 >= reach * reach:
+                continue   # Newtonian at both softenings: no change
+            r = math.sqrt(r2)
+            df = mass[k] * (pair_force_factor(r, h_new[i], h_new[k], kid)
+                            - pair_force_factor(r, h_old[i], h_old[k], kid))
+            ax -= df * dx
+            ay -= df * dy
+            az -= df * dz
+            p -= mass[k] * (pair_potential_factor(r, h_new[i], h_new[k], kid)
+                            - pair_potential_factor(r, h_old[i], h_old[k], kid))
+        acc[i, 0] += ax
+        acc[i, 1] += ay
+        acc[i, 2] += az
+        pot[i] += p
+
+
+def removal_change(pos, mass, h_old, h_new, changed, gone_pos, gone_mass, gone_h, kid: int,
+                   acc, pot, G: float = 1.0) -> None:
+    """Bring the softened self-gravity acc (N, 3) and phi (N,) of the particles left after
+    some were removed up to date, exactly (Price & Monaghan 2007 eq. 13's pair law, as
+    direct_gravity): add back each removed particle's pair pull (``gone_pos``, ``gone_mass``,
+    ``gone_h``: their state in the pass that summed it, with the others' ``h_old``), and
+    for every pair with a particle of ``changed`` (int indices: those whose h went from
+    h_old to h_new) the change of its pair force and potential, which vanishes beyond 2h of
+    both. O(N (n_gone + n_changed)); each prange iteration writes only its own i.
+
+    What a sink's swallow does to the tree's forces (hybrid.gravity.self_gravity): the
+    result differs from a new walk by the walk's own error on the removed particles' pull."""
+    n = pos.shape[0]
+    changed = np.ascontiguousarray(changed, np.int64)
+    is_changed = np.zeros(n, np.bool_)
+    is_changed[changed] = True
+    d_acc, d_pot = np.zeros((n, 3)), np.zeros(n)
+    _removal_change(np.ascontiguousarray(pos, np.float64), np.ascontiguousarray(mass, np.float64),
+                    np.ascontiguousarray(h_old, np.float64), np.ascontiguousarray(h_new, np.float64),
+                    changed, is_changed, np.ascontiguousarray(gone_pos, np.float64).reshape(-1, 3),
+                    np.ascontiguousarray(gone_mass, np.float64),
+                    np.ascontiguousarray(gone_h, np.float64), int(kid), d_acc, d_pot)
+    acc += G * d_acc
+    pot += G * d_pot

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hybrid.gravity.direct import direct_gravity
+from hybrid.gravity.direct import direct_gravity, removal_change
 from hybrid.gravity.near import subset_near_gravity
 from hybrid.gravity.tree import tree_gravity
 from hybrid.stage import Stage
@@ -38,6 +38,7 @@ class SelfGravity(Stage):
         self.kid = int(kid)
         self.hydro = hydro
         self.g_ref = None
+        self._removed = None
         self.name = "gravity.tree" if params.method == "tree" else "gravity.direct"
 
     def describe(self) -> str:
@@ -101,6 +102,30 @@ class SelfGravity(Stage):
         if members.size:
             subset_near_gravity(self.hydro.tree, members, split.r_switch, gas.pos, gas.mass,
                                 gas.h, self.kid, acc, exclude=split.exclude)
+
+    # a sink's swallow is applied to the forces of the last pass (hybrid.driver)
+    LOCAL_REMOVAL = True
+
+    def before_removal(self, gas, points, gone, near) -> None:
+        """Keep what after_removal needs of the state before the particles ``gone`` leave:
+        their positions, masses and h, and every particle's h."""
+        gone = np.asarray(gone, np.int64)
+        self._removed = (gas.pos[gone].copy(), gas.mass[gone].copy(), gas.h[gone].copy(),
+                         gas.h.copy())
+
+    def after_removal(self, gas, points, near, keep) -> None:
+        """Take the gone particles' pull out of gas.acc and gas.pot, and the change of the
+        pairs of ``near`` (whose h the hydro's after_removal solved anew), exactly
+        (hybrid.gravity.direct.removal_change): with the tree, the forces then differ from
+        a new walk by the walk's error on the gone particles' pull alone, and the net
+        force is removed as after a walk."""
+        g_pos, g_mass, g_h, h_all = self._removed
+        self._removed = None
+        removal_change(gas.pos, gas.mass, h_all[keep], gas.h, near, g_pos, g_mass, g_h,
+                       self.kid, gas.acc, gas.pot)
+        if self.p.method == "tree" and self.p.zero_net_force:
+            # the other slow forces are pair sums: their net is zero to round-off
+            gas.acc -= (gas.mass @ gas.acc) / gas.mass.sum()
 
     def energy(self, gas, points=None) -> float:
         """E_pot = 1/2 sum_i m_i phi_i at the current state, for the energy diagnostic.

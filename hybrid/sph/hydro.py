@@ -9,6 +9,7 @@ at the same state, so one neighbour search serves SPH and gravity.
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -42,6 +43,10 @@ class Hydro(Stage):
     # the pair lists' row length: a run whose rows grew takes the list path where a fresh
     # one would walk the tree once (another summation order), so a resume needs it
     SCALARS = ("_row_len",)
+    # each particle's largest pair signal speed of the last force pass (the Courant
+    # limit's): kept with the gas, so a step after a sink's local update (before_removal)
+    # and a resumed run choose the step from it as the run did
+    ARRAYS = ("vsig",)
 
     def __init__(self, sph: SPHParams | None, eos: EOSParams | None, units, box=None,
                  self_gravity: bool = False, point_mass_zeta: bool = False):
@@ -142,9 +147,58 @@ class Hydro(Stage):
     def reorder(self, order) -> None:
         """The gas was permuted: the tree's indices and the pair lists refer to the old
         order."""
+        super().reorder(order)
         self._lists_valid = False
         self.last_order = order
         self.tree = None
+
+    @property
+    def LOCAL_REMOVAL(self) -> bool:
+        """Whether a sink's removal can be applied to the pairs it touches (before_removal):
+        not with the averaged point-mass softening (every particle's point-mass grad-h
+        term follows the BH's new mass) nor in a periodic box (density_neighbours takes
+        open distances), and only once a force pass has given the signal speeds."""
+        return (not self.point_mass_zeta and not self.box.any() and self.vsig is not None)
+
+    def density_neighbours(self, gas, gone) -> np.ndarray:
+        """(N,) bool: the particles, other than ``gone``, whose density sum holds one of
+        the particles ``gone`` (|r_i - r_j| < 2 h_i): their h, rho, Omega, div v, curl v
+        change when those leave; every other particle's stay (each sums only its own
+        neighbours). O(N) per gone particle."""
+        near = np.zeros(gas.n, np.bool_)
+        two_h2 = (2.0 * gas.h) ** 2
+        for j in gone:
+            d = gas.pos - gas.pos[j]
+            near |= np.einsum("ij,ij->i", d, d) < two_h2
+        near[gone] = False
+        return near
+
+    def before_removal(self, gas, points, gone, near) -> None:
+        """Take out of gas.acc, gas.du every pair force with a particle of ``gone`` or of
+        ``near`` (both sides, the state of the last pass: hydro_subset_forces' pair terms
+        are those of hydro_forces); after_removal adds those of ``near`` back at their new
+        densities. The pairs of the other particles with each other do not change."""
+        members = np.union1d(np.asarray(gone, np.int64), np.flatnonzero(near))
+        if self.tree is None or self.tree.perm.shape[0] != gas.n:
+            self.tree = build_tree(gas.pos)   # a resumed run: the pass's tree is not kept
+        acc, du = np.empty_like(gas.acc), np.empty_like(gas.du)
+        self.subset(gas, points, SimpleNamespace(members=members, exclude=None), acc, du,
+                    update=False)
+        gas.acc -= acc
+        gas.du -= du
+
+    def after_removal(self, gas, points, near, keep) -> None:
+        """The density of ``near`` summed again without the gone particles (h solved anew,
+        zeta, EOS), then their pairs, both sides, added to gas.acc, gas.du. The signal
+        speeds stay the last pass's (a gone neighbour's pair leaves a particle's limit
+        shorter than a full pass would, until the next one)."""
+        if not near.size:
+            return
+        acc, du = np.empty_like(gas.acc), np.empty_like(gas.du)
+        self.subset(gas, points, SimpleNamespace(members=near, exclude=None, update=near),
+                    acc, du, update=True)
+        gas.acc += acc
+        gas.du += du
 
     def compute(self, gas, points=None, hold_u=None) -> None:
         """Density (updating h), EOS, velocity derivatives, hydro accelerations and du/dt.

@@ -197,6 +197,63 @@ def test_sink_rate_powers_the_feedback():
         assert fb.mdot_bh == pytest.approx(want, rel=1e-15)
 
 
+@pytest.mark.parametrize("method", ["direct", "tree"])
+def test_forces_after_a_swallow_are_those_of_a_new_evaluation(method):
+    """The driver's update after a swallow (Simulation._forces_without: each slow stage's
+    before_removal / after_removal) gives the forces a full evaluation of the gas that is
+    left gives: the hydro's pairs, the densities, h, the feedback heating, and the direct
+    self-gravity and its potential to round-off; with the tree, to the walk's error on the
+    three gone particles' pull."""
+    rng = np.random.default_rng(11)
+    gas, _ = _falling_cloud(rng)
+    points = PointMasses([15.0], [[0.01, -0.02, 0.0]], [[0.1, 0.2, -0.1]], ["bh"], [0.1])
+    scene = hybrid.Scene.from_toml(SCENES / "thesis.toml", [
+        "accretion.model=PK", "accretion.sink=true", "sph.kernel=cubic_spline",
+        f"sph.n_neighbours={N_NGB}", f"gravity.method={method}"])
+
+    def evaluate(stages, g):
+        for stage in stages.slow:
+            stage.compute(g, points)
+
+    st = hybrid.pipeline.build_stages(scene)
+    evaluate(st, gas)
+    assert st.accretion.edot_fb > 0.0 and np.count_nonzero(gas.du_fb) > 5
+    assert all(s.LOCAL_REMOVAL for s in st.slow)
+    d2 = ((gas.pos - points.positions()[0]) ** 2).sum(axis=1)
+    gone = np.sort(np.argsort(d2)[[0, 1, 5]])   # three of the gas nearest the BH
+    keep = np.setdiff1d(np.arange(gas.n), gone)
+    fresh = gas.copy()
+    fresh.reorder(keep)
+    new = hybrid.pipeline.build_stages(scene)
+    if method == "tree":
+        new.gravity.g_ref = st.gravity.g_ref[keep].copy()  # the same relative criterion
+    evaluate(new, fresh)
+
+    near = st.hydro.density_neighbours(gas, gone)
+    assert 10 < near.sum() < 200
+    for stage in st.slow:
+        stage.before_removal(gas, points, gone, near)
+    gas.reorder(keep)
+    for stage in st:
+        stage.reorder(keep)
+    near = np.flatnonzero(near[keep])
+    for stage in st.slow:
+        stage.after_removal(gas, points, near, keep)
+
+    assert np.allclose(gas.h, fresh.h, rtol=1e-12, atol=0.0)
+    assert np.allclose(gas.rho, fresh.rho, rtol=1e-12, atol=0.0)
+    assert np.abs(gas.du_fb - fresh.du_fb).max() <= 1e-12 * np.abs(fresh.du_fb).max()
+    assert np.abs(gas.du - fresh.du).max() <= 1e-12 * np.abs(fresh.du).max()
+    scale = np.abs(fresh.acc).max()
+    # the tree: a new walk has a walk's error on the gone particles' pull too, which the
+    # local update takes out exactly (measured 4e-8 of max |a| here, 2026-12-18; the walk's
+    # own error against direct summation is 2.4e-4)
+    tol = 1e-12 if method == "direct" else 1e-6
+    assert np.abs(gas.acc - fresh.acc).max() <= tol * scale
+    if method == "direct":
+        assert np.abs(gas.pot - fresh.pot).max() <= 1e-12 * np.abs(fresh.pot).max()
+
+
 def test_a_sink_that_swallows_all_the_gas_stops_the_run_clearly(tmp_path):
     """r_acc larger than the star, everything inside f_acc r_acc: the first step takes all
     the gas, and the run stops with a clear error and a crash snapshot."""
