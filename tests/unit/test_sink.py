@@ -147,11 +147,12 @@ def test_scene_keys_of_the_sink():
 def test_gas_falls_onto_the_sink(tmp_path):
     """A small unrelaxed star plunges to periastron 0.3 past a BH with r_acc = 0.3: mass (gas + BH) kept to round-off, momentum to
     round-off, the BH grows by what the gas lost, the snapshots hold fewer particles, and
-    e_tot + e_acc_cum varies by 1.5x its measured 9.2e-4 of e_acc_cum at most while e_tot
-    alone moves by 90% of |E| (2026-12-18, the sink acting between steps: the scheme's
-    error, 2.06e-4 at half the Courant factor, second order; swallowing before the closing
-    slow kick it was 1.7e-3 and 4.7e-4, and without the neighbours' softening jump in the
-    ledger 1.1e-2 at either step)."""
+    e_tot + e_acc_cum varies by at most 1.38e-3 of e_acc_cum (1.5x the 9.2e-4 of a full
+    force evaluation after each swallow; 1.12e-3 with the local update, 92d90b0) while
+    e_tot alone moves by 90% of |E| (2026-12-18, the sink acting between steps: the
+    scheme's error, 2.06e-4 / 2.25e-4 at half the Courant factor, second order; swallowing
+    before the closing slow kick it was 1.7e-3 and 4.7e-4, and without the neighbours'
+    softening jump in the ledger 1.1e-2 at either step)."""
     from hybrid.io.snapshot import read_snapshot
 
     sets = ["star.n_particles=300", "star.relax=false", "orbit.periastron=0.3",
