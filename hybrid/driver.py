@@ -344,7 +344,7 @@ class Simulation:
         steps, where the state is synchronised (every kick of the step that ended is done;
         ``dt`` is its length, over which the gas fell in). The forces are then brought up
         to date for the gas that is left (``_forces_without``; a full evaluation when a
-        slow stage cannot do that locally) and the split chosen anew, so the step that
+        slow stage cannot do that locally, or with timestep.levels > 1) and the split chosen anew, so the step that
         follows starts from forces that are sums of equal and opposite pairs of the gas
         that is left. Returns whether anything was swallowed.
 
@@ -366,7 +366,10 @@ class Simulation:
         keep = np.setdiff1d(np.arange(self.state.gas.n), gone)
         if keep.size == 0:
             self._crash("the sink swallowed all the gas")
-        if self.bridge.state is not None and all(s.LOCAL_REMOVAL for s in self.stages.slow):
+        # (the split's levels limit each particle against its neighbours through the
+        # density pass's pair lists, which only a full evaluation gives)
+        if self.bridge.state is not None and self.bridge.p.levels == 1 and \
+                all(s.LOCAL_REMOVAL for s in self.stages.slow):
             self._forces_without(gone, keep)
         else:
             self._take(keep)
