@@ -255,6 +255,39 @@ def test_forces_after_a_swallow_are_those_of_a_new_evaluation(method):
         assert np.abs(gas.pot - fresh.pot).max() <= 1e-12 * np.abs(fresh.pot).max()
 
 
+def test_the_driver_updates_the_forces_and_the_split_after_a_swallow():
+    """Simulation._forces_without against removing the gas and evaluating everything
+    again, at the state the first evaluation was made at (t = 0): the slow forces with the
+    split's fast part put back, the coupling, the split's levels and step; direct gravity,
+    so to round-off. (The signal speeds are the last pass's, a gone neighbour's included,
+    so a step could only come out shorter; here it is the same.)"""
+    sets = ["star.n_particles=300", "star.relax=false", "orbit.periastron=0.3",
+            "orbit.separation=0.6", "accretion.sink=true", "accretion.r_acc=0.3",
+            "gravity.method=direct", "accretion.model=PK"]
+    sims = [hybrid.Simulation(hybrid.Scene.from_toml(SCENES / "thesis.toml", sets), None)
+            for _ in range(2)]
+    for sim in sims:
+        sim._start()
+    gas = sims[0].state.gas
+    bh = sims[0].points.positions()[sims[0].points.index("bh")]
+    gone = np.sort(np.argsort(((gas.pos - bh) ** 2).sum(axis=1))[:4])
+    keep = np.setdiff1d(np.arange(gas.n), gone)
+    assert sims[0].bridge.state.members.size > 0   # the split is active
+    sims[0]._forces_without(gone, keep)
+    sims[1]._take(keep)
+    sims[1]._forces()
+    (a, sa), (b, sb) = [(s.state.gas, s.bridge.state) for s in sims]
+    assert np.array_equal(a.ids, b.ids)
+    full_a, full_b = a.acc + sa.acc_fast, b.acc + sb.acc_fast
+    assert np.abs(full_a - full_b).max() <= 1e-12 * np.abs(full_b).max()
+    du_a, du_b = a.du + sa.du_fast, b.du + sb.du_fast
+    assert np.abs(du_a - du_b).max() <= 1e-12 * np.abs(du_b).max()
+    assert np.array_equal(sims[0].coupling.acc, sims[1].coupling.acc)
+    assert np.array_equal(sa.level, sb.level)
+    assert sa.dt_next == pytest.approx(sb.dt_next, rel=1e-12)
+    assert sa.dt_sub_next == pytest.approx(sb.dt_sub_next, rel=1e-12)
+
+
 def test_a_sink_that_swallows_all_the_gas_stops_the_run_clearly(tmp_path):
     """r_acc larger than the star, everything inside f_acc r_acc: the first step takes all
     the gas, and the run stops with a clear error and a crash snapshot."""
