@@ -119,6 +119,45 @@ def late_slopes(runs: dict, stretch=LATE) -> list[dict]:
     return rows
 
 
+def run_facts(runs: dict, stretch=LATE) -> list[str]:
+    """The numbers the discussion around the generated block cites, per member: the
+    outcome at the last row (gas bound to the BH, unbound, swallowed by the sink), the
+    energy injected (e_fb_cum), E - e_fb_cum's max - min over the run against |E0|, and
+    over the late stretch: the mean Edot_fb and n_fb and the share of the rows whose
+    feedback had no one to heat (Edot_fb > 0, nothing deposited: S and T's set empty);
+    from the first row in which some kernel contains the BH (rho_BH > 0) to the end: the
+    share of the rows in which one does, and Mdot_Bondi / Mdot_Edd's smallest and median
+    value in those rows (the control has no accretion stage: blank)."""
+    lines = ["| member | t | bound to BH | unbound | swallowed | e_fb_cum | "
+             "max - min of E - e_fb_cum / abs(E0) | late mean Edot_fb | late mean n_fb | "
+             "late rows heating nobody | rows rho_BH > 0 after the first | "
+             "Bondi / Edd there: min, median |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for name, r in runs.items():
+        d = r.diag
+        t = d["t"]
+        e = d["e_tot"] + d.get("e_acc_cum", 0.0) - d.get("e_fb_cum", 0.0)
+        sel = (t >= stretch[0]) & (t <= min(stretch[1], float(t[-1])))
+        cells = ["", "", "", "", ""]
+        if name != "none":
+            fb, dep = d["edot_fb"][sel], d["edot_fb_deposited"][sel]
+            if sel.sum() >= 3:
+                cells[:3] = [f"{np.mean(fb):.4g}", f"{np.mean(d['n_fb'][sel]):.1f}",
+                             f"{100 * np.mean((fb > 0.0) & (dep == 0.0)):.1f}%"]
+            contact = d["rho_bh"] > 0.0
+            if contact.any():
+                after = contact[np.argmax(contact):]
+                ratio = d["mdot_bondi"][contact] / d["mdot_edd"][contact]
+                cells[3:] = [f"{100 * np.mean(after):.1f}% (from t = "
+                             f"{t[np.argmax(contact)]:.3g})",
+                             f"{np.min(ratio):.2g}, {np.median(ratio):.2g}"]
+        lines.append(f"| {name} | {t[-1]:g} | {d['m_bound_bh'][-1]:.3f} | "
+                     f"{d['m_unbound'][-1]:.3f} | {d.get('m_acc_cum', np.zeros(1))[-1]:.3f} | "
+                     f"{d['e_fb_cum'][-1]:.3g} | {np.ptp(e) / abs(e[0]):.2g} | "
+                     + " | ".join(cells) + " |")
+    return lines
+
+
 def report(a, methods) -> str:
     """The generated part of the doc (figures written next to it)."""
     figdir = Path(a.doc).parent / "images" / "thesis-reproduction"
@@ -190,6 +229,9 @@ def report(a, methods) -> str:
         else:
             lines += [f"Table 4.1: no member has reached the late stretch (t >= {LATE[0]:g}) "
                       "yet.", ""]
+        lines += [f"**The runs at a glance** (Msun at the last row; the late stretch t = "
+                  f"{LATE[0]:g}-{LATE[1]:g}; E = e_tot + e_acc_cum)", ""] \
+            + run_facts(runs) + [""]
     lines.append(END)
     return "\n".join(lines) + "\n"
 
