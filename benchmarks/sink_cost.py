@@ -3,14 +3,19 @@ evaluating every force again for the gas that is left (hybrid.driver.Simulation.
 
     python benchmarks/sink_cost.py [--scene data/scenes/thesis_sink.toml] [--n 10000]
         [--t-end 60] [--bins 0,10,20,40,60] [--set KEY=VALUE ...]
+    python benchmarks/sink_cost.py --from RUN_DIR --t-end T [--bins ...] [--full]
 
-Runs the scene in memory (no output files) and prints, per stretch of t: the steps, the
-steps that swallowed, the particles swallowed, the wall time of the stretch and the share of
-it spent in the swallows and their force evaluations.
+Runs the scene in memory (no output files), or continues RUN_DIR's checkpoint to T (its
+outputs into a scratch folder), and prints, per stretch of t: the steps, the steps that
+swallowed, the particles swallowed, the wall time of the stretch and the share of it spent
+in the swallows and the force update after them. ``--full``: evaluate every force again
+after each swallow (the driver's fallback) instead of the local update (Simulation.
+_forces_without), to compare the two on the same stretch.
 """
 from __future__ import annotations
 
 import argparse
+import tempfile
 import time
 from pathlib import Path
 
@@ -28,10 +33,23 @@ def main():
     ap.add_argument("--t-end", type=float, default=60.0)
     ap.add_argument("--bins", default="0,10,20,40,60")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--from", dest="run_dir", metavar="RUN_DIR",
+                    help="continue this run's checkpoint instead of starting the scene")
+    ap.add_argument("--full", action="store_true",
+                    help="a full force evaluation after each swallow (the fallback)")
     a = ap.parse_args()
-    scene = hybrid.Scene.from_toml(a.scene, [f"star.n_particles={a.n}",
-                                             f"run.t_end={a.t_end}", *a.set])
-    sim = hybrid.Simulation(scene, None)
+    if a.run_dir:
+        scratch = Path(tempfile.mkdtemp(prefix="sink_cost-"))
+        sim = hybrid.Simulation.from_checkpoint(a.run_dir, [f"run.t_end={a.t_end}"],
+                                                out=scratch)
+        what = f"{a.run_dir} from t = {sim.state.t:g}"
+    else:
+        scene = hybrid.Scene.from_toml(a.scene, [f"star.n_particles={a.n}",
+                                                 f"run.t_end={a.t_end}", *a.set])
+        sim = hybrid.Simulation(scene, None)
+        what = f"{a.scene}, N = {a.n}, t = 0"
+    if a.full:
+        sim.stages.sink.LOCAL_REMOVAL = False
     log = []   # (t at the call, seconds, particles swallowed) per swallowing call
     accrete = sim._accrete
 
@@ -57,9 +75,10 @@ def main():
     t_steps = np.array([s[0] for s in steps])
     clock = np.array([s[1] for s in steps])
     acc = np.array(log) if log else np.zeros((0, 3))
-    print(f"{a.scene}, N = {a.n}, t = 0..{a.t_end:g}: {len(steps)} steps, "
-          f"{acc.shape[0]} swallowing, {int(acc[:, 2].sum())} particles swallowed, "
-          f"{clock[-1] - t_start:.0f} s")
+    print(f"{what}..{a.t_end:g} ({'full evaluation' if a.full else 'local update'} after "
+          f"a swallow): {len(steps)} steps, {acc.shape[0]} swallowing, "
+          f"{int(acc[:, 2].sum())} particles swallowed, {clock[-1] - t_start:.1f} s, "
+          f"{1e3 * acc[:, 1].mean() if acc.size else 0.0:.1f} ms per swallow")
     print("| t | steps | swallowing steps | particles | wall s | share in swallows |")
     print("|---|---|---|---|---|---|")
     for lo, hi in zip(bins[:-1], bins[1:]):
