@@ -234,13 +234,9 @@ class Sink(Stage):
         hy, p = self.hydro, self.hydro.p
         keep = np.ones(gas.n, np.bool_)
         keep[idx] = False
-        # whose density sum held a swallowed particle (h grows by well under 30% on the
-        # loss of one neighbour in ~N_ngb)
-        near = np.zeros(gas.n, np.bool_)
-        for j in idx:
-            d2 = ((gas.pos - gas.pos[j]) ** 2).sum(axis=1)
-            near |= d2 < (2.6 * gas.h) ** 2
-        near &= keep
+        # whose density sum held a swallowed particle: only their h changes (the set the
+        # driver's force update after the swallow uses too)
+        near = hy.density_neighbours(gas, idx)
         if not near.any():
             return 0.0
         # Newton to 1e-10 h (the passes' 1e-6 leaves ~1e-9 of |E| in the ledger with the
