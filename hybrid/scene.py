@@ -305,6 +305,11 @@ class AccretionParams:
                    "at the BH, eqs. 2.14-2.15, as the thesis) or sink (the mass the sink "
                    "swallowed over the step), both capped at alpha_edd Mdot_Edd",
                    choices=("bondi", "sink"))
+    fallback: str = _p("none", "where the model's set is empty while Edot_fb > 0 (S, "
+                       "S_thesis, T with a kernel reaching the BH from beyond r_fb): none heats "
+                       "nobody, as the thesis (the energy is not booked in e_fb_cum); PK shares "
+                       "it among the particles whose kernel contains the BH (eq. 2.17)",
+                       choices=("none", "PK"))
 
     def accretion_radius(self, bh) -> float:
         """r_acc, or 2 bh.softening when r_acc = 0 [Rsun]."""

@@ -13,10 +13,16 @@ the BH (constant), and the heating per step is a small fraction of u (its own st
 ``timesteps``, holds it below sph.courant u_i).
 
 The heating can only be deposited where the model's set has gas: when Edot_fb > 0 but the
-set is empty (S or T with a kernel reaching the BH from beyond R_fb), nothing is deposited,
-edot_fb_deposited = 0 and the ledger books nothing (the energy leaves the system unseen,
-and e_tot - e_fb_cum stays conserved); the diagnostics show it as edot_fb >
-edot_fb_deposited.
+set is empty (S or T with a kernel reaching the BH from beyond R_fb), the thesis deposits
+nothing (accretion.fallback = "none", the default): edot_fb_deposited = 0 and the ledger
+books nothing (the energy leaves the system unseen, and e_tot - e_fb_cum stays conserved);
+the diagnostics show it as edot_fb > edot_fb_deposited. With a sink that swallows the gas
+nearest the BH this happens often (thesis_sink, N = 2000, alpha_E = 100, t = 215..800: in
+11% of S's and 13% of T's diagnostics rows, docs/thesis-reproduction.md), and the slope of
+e_tot then falls 10-12% short of Edot_fb. accretion.fallback = "PK" shares the energy among
+the particles whose kernel contains the BH instead (eq. 2.17's weights, never empty while a
+Bondi-Hoyle rate is non-zero, since rho_BH > 0 needs such a particle); n_fb still counts
+the model's own set.
 
 Point masses (the BH, a star's core) are REBOUND particles, never in the gas arrays, so
 they are in none of the sums (the thesis's loops stop at ntot - 1 for the same reason).
@@ -29,6 +35,7 @@ import numpy as np
 
 from hybrid.bh.rates import (bondi_hoyle_rate, distances2, eddington_rate,
                              feedback_luminosity, gas_at_bh, GasAtBH)
+from hybrid.bh.feedback import pk
 from hybrid.scene import SPHParams
 from hybrid.stage import Stage
 
@@ -82,6 +89,8 @@ class AccretionFeedback(Stage):
         self.courant = sph.courant
         k = acc.k_neighbours if acc.k_neighbours > 0 else sph.n_neighbours
         self.settings = FeedbackSettings(r_fb=acc.r_fb, k_neighbours=int(k))
+        # PK's set is PK's own: a fallback to it changes nothing
+        self._fallback = acc.fallback == "PK" and model.NAME != "PK"
         self.gas_state = GasAtBH()
         self.mdot_bondi = self.mdot_edd = self.mdot_bh = 0.0
         self.edot_fb = self.deposited = 0.0
@@ -97,6 +106,9 @@ class AccretionFeedback(Stage):
                 "T": f"the gas within R_fb = {p.r_fb:g} Rsun, per unit mass",
                 "K": f"the BH's {self.settings.k_neighbours} nearest neighbours, by "
                      "W(d, h_BH)"}[self.model.NAME]
+        if self._fallback:
+            what += (" (while that set is empty, the particles whose kernel contains the "
+                     "BH)")
         rate = (f"Bondi-Hoyle accretion (alpha = {p.alpha_bondi:g})" if self.sink is None
                 else "the sink's swallowed mass per step")
         return (f"{rate} capped at "
@@ -125,6 +137,8 @@ class AccretionFeedback(Stage):
         self.mdot_bh = min(inflow, self.mdot_edd)
         self.edot_fb = feedback_luminosity(self.mdot_bh, p.eps_r, p.eps_f, self.units)
         self.n_fb = self.model.weights(d2, gas.h, gas.mass, self.settings, self.kid, w)
+        if self._fallback and self.edot_fb > 0.0 and not np.dot(gas.mass, w) > 0.0:
+            pk.weights(d2, gas.h, gas.mass, self.settings, self.kid, w)
         previous = self.deposited
         self.deposited = deposit(self.edot_fb, w, gas.mass, gas.du_fb)
         # one compute per step (the closing forces): the previous one is the step's start

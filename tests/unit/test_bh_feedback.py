@@ -165,20 +165,23 @@ def test_s_and_s_thesis_share_the_set_and_differ_by_the_particles_h():
 @given(seed=st.integers(0, 2**31 - 1), n=st.integers(1, 80),
        model=st.sampled_from(ACTIVE), kernel=st.sampled_from(sorted(KERNEL_IDS)),
        spread=st.floats(0.1, 30.0), h_max=st.floats(0.05, 5.0),
-       r_fb=st.floats(0.1, 10.0), k=st.integers(1, 100))
-def test_sum_rule_on_random_sets(seed, n, model, kernel, spread, h_max, r_fb, k):
+       r_fb=st.floats(0.1, 10.0), k=st.integers(1, 100),
+       fallback=st.sampled_from(["none", "PK"]))
+def test_sum_rule_on_random_sets(seed, n, model, kernel, spread, h_max, r_fb, k, fallback):
     rng = np.random.default_rng(seed)
     gas = _random_gas(rng, n, spread=spread, h_range=(0.01, h_max))
-    stage = _stage(_scene(model, kernel, r_fb=r_fb, k_neighbours=k))
+    stage = _stage(_scene(model, kernel, r_fb=r_fb, k_neighbours=k, fallback=fallback))
     stage.compute(gas, _bh(rng.normal(0.0, spread / 2, 3)))
     du = gas.du_fb
     assert np.all(np.isfinite(du)) and np.all(du >= 0.0)
     assert math.isfinite(stage.mdot_bh) and math.isfinite(stage.edot_fb)
     deposited = float(np.sum(gas.mass * du))
     assert deposited == pytest.approx(stage.deposited, rel=1e-14, abs=0)
-    if stage.edot_fb > 0 and stage.n_fb > 0:
+    if stage.edot_fb > 0 and (stage.n_fb > 0 or fallback == "PK"):
+        # with the fallback an empty set hands Edot_fb to the kernels containing the BH,
+        # never empty while the Bondi-Hoyle rate is positive
         assert abs(deposited - stage.edot_fb) <= 1e-12 * stage.edot_fb
-        assert np.count_nonzero(du) <= stage.n_fb
+        assert np.count_nonzero(du) <= max(stage.n_fb, stage.gas_state.n_kernels)
     else:
         assert deposited == 0.0 and not du.any()
     assert np.array_equal(gas.du, du)   # added to du/dt (eq. 2.21); the gas had du = 0
@@ -222,6 +225,34 @@ def test_all_gas_inside_r_fb(model):
     if model == "T":
         np.testing.assert_allclose(gas.du_fb, stage.edot_fb / gas.mass.sum(), rtol=1e-14)
     assert abs(np.sum(gas.mass * gas.du_fb) - stage.edot_fb) <= 1e-12 * stage.edot_fb
+
+
+@pytest.mark.parametrize("model", ["S", "S_thesis", "T"])
+def test_an_empty_set_heats_nobody_or_falls_back_to_the_kernels_containing_the_bh(model):
+    """Two particles whose kernels contain the BH from beyond R_fb = 4: the thesis's rule
+    (fallback "none") deposits nothing, fallback "PK" deposits Edot_fb with PK's weights; a
+    non-empty set is the model's own either way."""
+    gas = GasState(pos=[[5.0, 0.0, 0.0], [0.0, 6.0, 0.0]], vel=[[0.0, 0.1, 0.0]] * 2,
+                   mass=[2e-3, 1e-3], u=[0.5, 0.5], h=[3.0, 3.5], rho=[0.3, 0.2],
+                   pressure=[0.05, 0.04], cs=[0.5, 0.5])
+    none, fall, pk = (_stage(_scene(m, alpha_edd=100.0, **kw)) for m, kw in (
+        (model, {}), (model, {"fallback": "PK"}), ("PK", {})))
+    for stage in (none, fall, pk):
+        stage.compute(g := gas.copy(), _bh([0.0, 0.0, 0.0]))
+        stage.du_fb = g.du_fb
+    assert none.edot_fb > 0 and none.n_fb == fall.n_fb == 0
+    assert none.deposited == 0.0 and not none.du_fb.any()
+    assert fall.deposited == pytest.approx(fall.edot_fb, rel=1e-14)
+    np.testing.assert_array_equal(fall.du_fb, pk.du_fb)
+    # a particle within R_fb: the set is the model's again, with or without the fallback
+    gas.pos[1] = [0.0, 1.0, 0.0]
+    a, b = _stage(_scene(model, alpha_edd=100.0)), _stage(_scene(model, alpha_edd=100.0,
+                                                                  fallback="PK"))
+    ga, gb = gas.copy(), gas.copy()
+    a.compute(ga, _bh([0.0, 0.0, 0.0]))
+    b.compute(gb, _bh([0.0, 0.0, 0.0]))
+    assert a.n_fb == 1 and a.deposited > 0
+    np.testing.assert_array_equal(ga.du_fb, gb.du_fb)
 
 
 def test_k_model_kernel_holds_its_k_nearest_neighbours():
