@@ -4,17 +4,23 @@ evaluating every force again for the gas that is left (hybrid.driver.Simulation.
     python benchmarks/sink_cost.py [--scene data/scenes/thesis_sink.toml] [--n 10000]
         [--t-end 60] [--bins 0,10,20,40,60] [--set KEY=VALUE ...]
     python benchmarks/sink_cost.py --from RUN_DIR --t-end T [--bins ...] [--full]
+        [--profile K]
 
 Runs the scene in memory (no output files), or continues RUN_DIR's checkpoint to T (its
 outputs into a scratch folder), and prints, per stretch of t: the steps, the steps that
 swallowed, the particles swallowed, the wall time of the stretch and the share of it spent
 in the swallows and the force update after them. ``--full``: evaluate every force again
 after each swallow (the driver's fallback) instead of the local update (Simulation.
-_forces_without), to compare the two on the same stretch.
+_forces_without), to compare the two on the same stretch. ``--profile K``: a cProfile of
+the swallowing calls alone (the swallow, the ledger and the force update after it), its K
+functions of most own time, to see where a swallow's time goes.
 """
 from __future__ import annotations
 
 import argparse
+import cProfile
+import io
+import pstats
 import tempfile
 import time
 from pathlib import Path
@@ -37,6 +43,8 @@ def main():
                     help="continue this run's checkpoint instead of starting the scene")
     ap.add_argument("--full", action="store_true",
                     help="a full force evaluation after each swallow (the fallback)")
+    ap.add_argument("--profile", type=int, default=0, metavar="K",
+                    help="print the K functions of most own time in the swallowing calls")
     a = ap.parse_args()
     if a.run_dir:
         scratch = Path(tempfile.mkdtemp(prefix="sink_cost-"))
@@ -52,10 +60,15 @@ def main():
         sim.stages.sink.LOCAL_REMOVAL = False
     log = []   # (t at the call, seconds, particles swallowed) per swallowing call
     accrete = sim._accrete
+    prof = cProfile.Profile() if a.profile else None
 
     def timed(dt):
         n0, t0 = sim.state.n_acc, time.perf_counter()
+        if prof is not None:
+            prof.enable()
         took = accrete(dt)
+        if prof is not None:
+            prof.disable()
         if took:
             log.append((sim.state.t, time.perf_counter() - t0, sim.state.n_acc - n0))
         return took
@@ -91,6 +104,14 @@ def main():
         s = (acc[:, 0] >= lo) & (acc[:, 0] < hi)
         print(f"| {lo:g}-{hi:g} | {int(sel.sum())} | {int(s.sum())} | {int(acc[s, 2].sum())} "
               f"| {wall:.1f} | {acc[s, 1].sum() / wall:.3f} |")
+    if prof is not None and acc.size:
+        out = io.StringIO()
+        stats = pstats.Stats(prof, stream=out)
+        print(f"\nthe swallowing calls' own time, per swallow (ms), {acc.shape[0]} calls:")
+        rows = sorted(stats.stats.items(), key=lambda kv: -kv[1][2])[:a.profile]
+        for (file, line, fn), (cc, nc, tt, ct, _) in rows:
+            print(f"  {1e3 * tt / acc.shape[0]:7.2f} own {1e3 * ct / acc.shape[0]:7.2f} "
+                  f"cumulative {nc / acc.shape[0]:6.1f} calls  {Path(file).name}:{line} {fn}")
 
 
 if __name__ == "__main__":

@@ -243,12 +243,16 @@ class Sink(Stage):
         # averaged coupling, where 15 Msun sit in each energy's dependence on h)
         kw = dict(kid=self.kid, n_ngb=p.n_neighbours, hfloor=p.hfloor, hceiling=p.hceiling,
                   law=p.h_law, box=hy.box, tol=1e-10)
+        # the hydro's trees: its last pass's (these positions), and the one of the gas
+        # left, which its force update after the swallow then takes over (Hydro.tree_without)
         h_with = gas.h.copy()
-        compute_density(gas.pos, gas.mass, h_with, active=near, **kw)
+        compute_density(gas.pos, gas.mass, h_with, active=near, tree=hy.current_tree(gas),
+                        **kw)
         pos, mass = gas.pos[keep], gas.mass[keep]
         h_old, changed = h_with[keep], near[keep]
         h_new = h_old.copy()
-        compute_density(pos, mass, h_new, active=changed, **kw)
+        compute_density(pos, mass, h_new, active=changed,
+                        tree=hy.tree_without(gas, np.flatnonzero(keep)), **kw)
         return _softening_energy_change(pos, mass, h_old, h_new, changed,
                                         np.ascontiguousarray(pm_soft, np.float64), pm_m,
                                         pm_x, self.self_gravity, self.average, self.kid)

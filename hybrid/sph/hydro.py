@@ -61,6 +61,9 @@ class Hydro(Stage):
         self.vsig = None
         self.tree = None
         self.last_order = None  # the permutation of the last reorder
+        # (order, tree of the particles in that order) built ahead of a reduction by
+        # tree_without: reorder(order) adopts it instead of dropping the tree
+        self._next_tree = None
         # with self-gravity the density pass also gives zeta and the force loop adds the
         # softening grad-h terms (energy conservation with adaptive softening)
         self.self_gravity = bool(self_gravity)
@@ -150,7 +153,30 @@ class Hydro(Stage):
         super().reorder(order)
         self._lists_valid = False
         self.last_order = order
-        self.tree = None
+        ahead, self._next_tree = self._next_tree, None
+        self.tree = ahead[1] if ahead is not None and np.array_equal(ahead[0], order) \
+            else None
+
+    def current_tree(self, gas):
+        """The tree of the last pass refitted to the current positions when it holds the
+        current particles (no reorder or reduction since), else a new one; kept as the
+        stage's tree. A neighbour search on either is exact (hybrid.tree.refit_tree)."""
+        if self.tree is None or self.tree.perm.shape[0] != gas.n:
+            self.tree = build_tree(gas.pos)
+        else:
+            refit_tree(self.tree, gas.pos)
+        return self.tree
+
+    def tree_without(self, gas, keep):
+        """A tree of the particles ``keep`` (int indices, ascending) at their current
+        positions, kept for when the gas is reduced to them (``reorder(keep)`` adopts it):
+        a sink's ledger sums their densities before the driver reduces the gas, and the
+        force update after it (after_removal) needs the same tree. One build instead of
+        two (a build is ~5 ms at N = 1e4)."""
+        keep = np.asarray(keep, np.int64)
+        tree = build_tree(np.ascontiguousarray(gas.pos[keep]))
+        self._next_tree = (keep, tree)
+        return tree
 
     @property
     def LOCAL_REMOVAL(self) -> bool:
@@ -179,8 +205,7 @@ class Hydro(Stage):
         are those of hydro_forces); after_removal adds those of ``near`` back at their new
         densities. The pairs of the other particles with each other do not change."""
         members = np.union1d(np.asarray(gone, np.int64), np.flatnonzero(near))
-        if self.tree is None or self.tree.perm.shape[0] != gas.n:
-            self.tree = build_tree(gas.pos)   # a resumed run: the pass's tree is not kept
+        self.current_tree(gas)   # (a resumed run: the pass's tree is not kept)
         acc, du = np.empty_like(gas.acc), np.empty_like(gas.du)
         self.subset(gas, points, SimpleNamespace(members=members, exclude=None), acc, du,
                     update=False)
@@ -260,10 +285,7 @@ class Hydro(Stage):
         if update:
             summed = split.update
             self._lists_valid = False  # positions and the members' h have moved on
-            if self.tree is None or self.tree.perm.shape[0] != gas.n:
-                self.tree = build_tree(gas.pos)
-            else:
-                refit_tree(self.tree, gas.pos)
+            self.current_tree(gas)
             active = np.zeros(gas.n, np.bool_)
             active[summed] = True
             compute_density(gas.pos, gas.mass, gas.h, kid=self.kid, n_ngb=p.n_neighbours,
