@@ -121,8 +121,11 @@ class SelfGravity(Stage):
         force is removed as after a walk."""
         g_pos, g_mass, g_h, h_all = self._removed
         self._removed = None
+        # the changed pairs found on the hydro's tree of the gas left (its after_removal
+        # ran first): O(n_changed N_ngb) instead of O(N n_changed)
         removal_change(gas.pos, gas.mass, h_all[keep], gas.h, near, g_pos, g_mass, g_h,
-                       self.kid, gas.acc, gas.pot)
+                       self.kid, gas.acc, gas.pot,
+                       tree=self.hydro.current_tree(gas) if self.hydro is not None else None)
         if self.p.method == "tree" and self.p.zero_net_force:
             # the other slow forces are pair sums: their net is zero to round-off
             gas.acc -= (gas.mass @ gas.acc) / gas.mass.sum()

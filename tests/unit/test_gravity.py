@@ -479,3 +479,40 @@ def test_the_refinement_multipole_is_the_far_field_multipole():
         mono = np.array(_node_multipole(x[0], x[1], x[2], node, mn, com, quad, False))
         np.testing.assert_allclose(mono, _multipole(*(x - com[node]), mn[node], *np.zeros(6)),
                                    rtol=1e-14)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_removal_change_on_a_tree_equals_the_direct_loop_and_a_new_summation(seed):
+    """removal_change's changed pairs found on a tree (a symmetric search to 2 max(h_old,
+    h_new) of either side) are those of its O(N n_changed) loop: the two agree to round-off,
+    and both turn the old forces into a new direct summation of the gas left."""
+    from hybrid.gravity.direct import removal_change
+
+    rng = np.random.default_rng(seed)
+    n = 600
+    pos = rng.normal(0.0, 1.0, (n, 3))
+    mass = rng.uniform(0.5, 1.5, n) / n
+    h_old = rng.uniform(0.05, 0.4, n)
+    gone = rng.choice(n, 3, replace=False)
+    keep = np.setdiff1d(np.arange(n), gone)
+    changed = np.sort(rng.choice(keep.size, 40, replace=False))
+    h_new = h_old[keep].copy()
+    h_new[changed] *= rng.uniform(1.0, 1.3, changed.size)   # the neighbours' h grows
+    acc0, pot0 = direct_gravity(pos, mass, h_old, 0)
+    expect_acc, expect_pot = direct_gravity(pos[keep], mass[keep], h_new, 0)
+    results = []
+    for tree in (None, build_tree(pos[keep])):
+        acc, pot = acc0[keep].copy(), pot0[keep].copy()
+        removal_change(pos[keep], mass[keep], h_old[keep], h_new, changed, pos[gone],
+                       mass[gone], h_old[gone], 0, acc, pot, tree=tree)
+        results.append((acc, pot))
+    scale_a, scale_p = np.abs(expect_acc).max(), np.abs(expect_pot).max()
+    for acc, pot in results:
+        assert np.abs(acc - expect_acc).max() < 1e-12 * scale_a
+        assert np.abs(pot - expect_pot).max() < 1e-12 * scale_p
+    assert np.abs(results[0][0] - results[1][0]).max() < 1e-13 * scale_a
+    # the test can fail: without the changed pairs the forces are off by far more
+    acc, pot = acc0[keep].copy(), pot0[keep].copy()
+    removal_change(pos[keep], mass[keep], h_old[keep], h_old[keep], changed, pos[gone],
+                   mass[gone], h_old[gone], 0, acc, pot, tree=build_tree(pos[keep]))
+    assert np.abs(acc - expect_acc).max() > 1e-6 * scale_a
