@@ -362,8 +362,11 @@ class Simulation:
                 gone.append(idx)
         if not gone:
             return False
-        gone = np.unique(np.concatenate(gone))
-        keep = np.setdiff1d(np.arange(self.state.gas.n), gone)
+        # (masks, not np.unique / setdiff1d: those sort or hash all N indices)
+        mask = np.ones(self.state.gas.n, np.bool_)
+        for idx in gone:
+            mask[idx] = False
+        gone, keep = np.flatnonzero(~mask), np.flatnonzero(mask)
         if keep.size == 0:
             self._crash("the sink swallowed all the gas")
         # (the split's levels limit each particle against its neighbours through the

@@ -204,7 +204,9 @@ class Hydro(Stage):
         ``near`` (both sides, the state of the last pass: hydro_subset_forces' pair terms
         are those of hydro_forces); after_removal adds those of ``near`` back at their new
         densities. The pairs of the other particles with each other do not change."""
-        members = np.union1d(np.asarray(gone, np.int64), np.flatnonzero(near))
+        both = near.copy()
+        both[np.asarray(gone, np.int64)] = True
+        members = np.flatnonzero(both)
         self.current_tree(gas)   # (a resumed run: the pass's tree is not kept)
         acc, du = np.empty_like(gas.acc), np.empty_like(gas.du)
         self.subset(gas, points, SimpleNamespace(members=members, exclude=None), acc, du,
