@@ -132,21 +132,28 @@ def run_facts(runs: dict, stretch=LATE) -> list[str]:
     outcome at the last row (gas bound to the BH, unbound, swallowed by the sink), the
     energy injected (e_fb_cum), E - e_fb_cum's max - min over the run against |E0|, and
     over the late stretch: the mean Edot_fb and n_fb and the share of the rows whose
-    feedback had no one to heat (Edot_fb > 0, nothing deposited: S and T's set empty);
-    from the first row in which some kernel contains the BH (rho_BH > 0) to the end: the
+    feedback had no one to heat (Edot_fb > 0, nothing deposited: S and T's set empty),
+    and the largest change of E - e_fb_cum between two rows (with its t); from the first row in which some kernel contains the BH (rho_BH > 0) to the end: the
     share of the rows in which one does, and Mdot_Bondi / Mdot_Edd's smallest and median
     value in those rows (the control has no accretion stage: blank)."""
     lines = ["| member | t | bound to BH | unbound | swallowed | e_fb_cum | "
              "max - min of E - e_fb_cum / abs(E0) | late mean Edot_fb | late mean n_fb | "
-             "late rows heating nobody | rows rho_BH > 0 after the first | "
-             "Bondi / Edd there: min, median |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "late rows heating nobody | largest late jump of E - e_fb_cum between rows "
+             "(t) | rows rho_BH > 0 after the first | Bondi / Edd there: min, median |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in runs.items():
         d = r.diag
         t = d["t"]
         e = d["e_tot"] + d.get("e_acc_cum", 0.0) - d.get("e_fb_cum", 0.0)
         sel = (t >= stretch[0]) & (t <= min(stretch[1], float(t[-1])))
-        cells = ["", "", "", "", ""]
+        cells = ["", "", "", "", "", ""]
+        k = np.flatnonzero(sel)
+        if k.size >= 2:
+            # one event (a particle plunging deep before the sink takes it) can move E by
+            # more than the feedback over tens of t_unit: the table shows the largest
+            jumps = np.diff(e[k])
+            big = int(np.argmax(np.abs(jumps)))
+            cells[3] = f"{jumps[big]:+.2g} ({t[k[big]]:.4g})"
         if name != "none":
             fb, dep = d["edot_fb"][sel], d["edot_fb_deposited"][sel]
             if sel.sum() >= 3:
@@ -156,7 +163,7 @@ def run_facts(runs: dict, stretch=LATE) -> list[str]:
             if contact.any():
                 after = contact[np.argmax(contact):]
                 ratio = d["mdot_bondi"][contact] / d["mdot_edd"][contact]
-                cells[3:] = [f"{100 * np.mean(after):.1f}% (from t = "
+                cells[4:] = [f"{100 * np.mean(after):.1f}% (from t = "
                              f"{t[np.argmax(contact)]:.3g})",
                              f"{np.min(ratio):.2g}, {np.median(ratio):.2g}"]
         lines.append(f"| {name} | {t[-1]:g} | {d['m_bound_bh'][-1]:.3f} | "
