@@ -1,6 +1,6 @@
 """What a run cost per t_unit, stretch by stretch, from its progress lines.
 
-    hybrid run SCENE --out RUN_DIR 2> LOG      (or > LOG 2>&1)
+    hybrid run SCENE --out RUN_DIR > LOG 2>&1
     python benchmarks/run_cost.py LOG [--bins 0,10,50,100,150,200,300,500,1000]
 
 ``hybrid run`` prints a progress line about once a minute: "NAME: t = T of ... t_unit, S
@@ -8,7 +8,8 @@ steps, ... wall; R s per t_unit lately, ...", R being the wall time since the li
 over the t_unit since then (perf_counter, three significant digits). The wall time up to
 each line is the sum of R dt over the lines before it; at a bin edge it is interpolated
 linearly between the two lines around it (so a bin narrower than a minute of wall time is
-not resolved). Prints, per bin, the wall seconds per t_unit and the steps per t_unit, and
+not resolved); the run's closing line ("t = T t_unit in S steps, W s wall") is the last
+point. Prints, per bin, the wall seconds per t_unit and the steps per t_unit, and
 the sum of the wall times the lines account for (from the first output at t = 0; the
 relaxation before it is not included) with the final line's total, if the log has it.
 """
@@ -52,6 +53,10 @@ def main():
     a = ap.parse_args()
     with open(a.log) as f:
         t, steps, wall, final = read_progress(f)
+    if final is not None and final[0] > t[-1]:
+        # the run's closing line: its wall time is on the same clock as the progress lines'
+        t, steps, wall = (np.append(t, final[0]), np.append(steps, final[1]),
+                          np.append(wall, final[2]))
     if t.size < 2:
         sys.exit(f"error: {a.log}: no progress lines of hybrid run")
     bins = [float(x) for x in a.bins.split(",")]
