@@ -52,25 +52,14 @@ def direct_gravity(pos, mass, h, kid: int, G: float = 1.0):
 
 
 @nb.njit(cache=True, parallel=True)
-def _removal_change(pos, mass, h_old, h_new, changed, is_changed, gpos, gmass, gh, kid, acc,
-                    pot):
+def _removal_change(pos, mass, h_old, h_new, changed, is_changed, kid, acc, pot):
     n = pos.shape[0]
     for i in nb.prange(n):
         xi, yi, zi = pos[i, 0], pos[i, 1], pos[i, 2]
         ax = ay = az = 0.0
         p = 0.0
-        # the gone particles' pull, with the softenings of the pass that summed it
-        for g in range(gpos.shape[0]):
-            dx = xi - gpos[g, 0]
-            dy = yi - gpos[g, 1]
-            dz = zi - gpos[g, 2]
-            r = math.sqrt(dx * dx + dy * dy + dz * dz)
-            f = gmass[g] * pair_force_factor(r, h_old[i], gh[g], kid)
-            ax += f * dx
-            ay += f * dy
-            az += f * dz
-            p += gmass[g] * pair_potential_factor(r, h_old[i], gh[g], kid)
-        # the pairs whose softening changed: with a changed particle (every pair of one)
+        # the pairs whose softening changed: with a changed particle (every pair of one);
+        # the gone particles' pull is _gone_pull's, added before
         m = n if is_changed[i] else changed.shape[0]
         for q in range(m):
             k = q if is_changed[i] else changed[q]
@@ -187,13 +176,15 @@ def removal_change(pos, mass, h_old, h_new, changed, gone_pos, gone_mass, gone_h
     is_changed = np.zeros(n, np.bool_)
     is_changed[changed] = True
     d_acc, d_pot = np.zeros((n, 3)), np.zeros(n)
+    pos = np.ascontiguousarray(pos, np.float64)
+    mass = np.ascontiguousarray(mass, np.float64)
+    h_old = np.ascontiguousarray(h_old, np.float64)
+    h_new = np.ascontiguousarray(h_new, np.float64)
+    # the gone particles' pull, with the softenings of the pass that summed it
+    _gone_pull(pos, h_old, np.ascontiguousarray(gone_pos, np.float64).reshape(-1, 3),
+               np.ascontiguousarray(gone_mass, np.float64),
+               np.ascontiguousarray(gone_h, np.float64), int(kid), d_acc, d_pot)
     if tree is not None:
-        pos = np.ascontiguousarray(pos, np.float64)
-        h_old = np.ascontiguousarray(h_old, np.float64)
-        h_new = np.ascontiguousarray(h_new, np.float64)
-        _gone_pull(pos, h_old, np.ascontiguousarray(gone_pos, np.float64).reshape(-1, 3),
-                   np.ascontiguousarray(gone_mass, np.float64),
-                   np.ascontiguousarray(gone_h, np.float64), int(kid), d_acc, d_pot)
         radius = 2.0 * np.maximum(h_old, h_new)
         rmax = node_hmax(tree.perm, tree.start, tree.end, tree.left, tree.right, radius)
         _changed_pairs(pos, np.ascontiguousarray(mass, np.float64), h_old, h_new, changed,
@@ -202,10 +193,6 @@ def removal_change(pos, mass, h_old, h_new, changed, gone_pos, gone_mass, gone_h
         acc += G * d_acc
         pot += G * d_pot
         return
-    _removal_change(np.ascontiguousarray(pos, np.float64), np.ascontiguousarray(mass, np.float64),
-                    np.ascontiguousarray(h_old, np.float64), np.ascontiguousarray(h_new, np.float64),
-                    changed, is_changed, np.ascontiguousarray(gone_pos, np.float64).reshape(-1, 3),
-                    np.ascontiguousarray(gone_mass, np.float64),
-                    np.ascontiguousarray(gone_h, np.float64), int(kid), d_acc, d_pot)
+    _removal_change(pos, mass, h_old, h_new, changed, is_changed, int(kid), d_acc, d_pot)
     acc += G * d_acc
     pot += G * d_pot

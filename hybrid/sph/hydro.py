@@ -171,8 +171,8 @@ class Hydro(Stage):
         """A tree of the particles ``keep`` (int indices, ascending) at their current
         positions, kept for when the gas is reduced to them (``reorder(keep)`` adopts it):
         a sink's ledger sums their densities before the driver reduces the gas, and the
-        force update after it (after_removal) needs the same tree. One build instead of
-        two (a build is ~5 ms at N = 1e4)."""
+        force update after it (after_removal) needs the same tree: one build instead of
+        two."""
         keep = np.asarray(keep, np.int64)
         tree = build_tree(np.ascontiguousarray(gas.pos[keep]))
         self._next_tree = (keep, tree)
