@@ -43,6 +43,11 @@ MODELS = ("PK", "S", "T")
 # the models whose set can be empty while a kernel contains the BH (hybrid.bh.stage)
 FALLBACK_MODELS = ("S", "T")
 ALPHAS = (1.0, 100.0)
+# (model, alpha_E, name, overrides) of the members run with accretion.predict as well
+PREDICT_MEMBERS = (("none", None, "none-predict", ()),
+                   ("PK", 100.0, "PK-a100-predict", ()),
+                   ("S", 100.0, "S-a100-fallback-predict", ("accretion.fallback=PK",)),
+                   ("T", 100.0, "T-a100-fallback-predict", ("accretion.fallback=PK",)))
 # the thesis's late stretch for Table 4.1 (its two points of log0.sph)
 LATE = (215.0, 800.0)
 # the thesis's Table 4.1 (slope of E between the two points; Edot_fb from fort.100)
@@ -55,7 +60,9 @@ def members(methods):
     """(method, model, alpha, run directory name, extra scene overrides) of every member.
     Beyond the thesis's seven, S and T at alpha_E = 100 with accretion.fallback = "PK"
     (NAME-a100-fallback): the energy their empty sets would drop goes to the kernels
-    containing the BH, the variant that shows what the empty sets cost Table 4.1."""
+    containing the BH, the variant that shows what the empty sets cost Table 4.1. With
+    the sink method, the control and those three again with accretion.predict
+    (NAME-predict): what the plunges between the sink's checks add to E."""
     out = []
     for method in methods:
         out.append((method, "none", None, "none", ()))
@@ -65,6 +72,11 @@ def members(methods):
         for model in FALLBACK_MODELS:
             out.append((method, model, 100.0, f"{model}-a100-fallback",
                         ("accretion.fallback=PK",)))
+        if METHODS[method] == "thesis_sink.toml":
+            # the sink also taking, at a step's start, what would plunge inside f_acc r_acc
+            # within the step (accretion.predict): the control and Table 4.1's three
+            for model, alpha, name, extra in PREDICT_MEMBERS:
+                out.append((method, model, alpha, name, extra + ("accretion.predict=true",)))
     return out
 
 
@@ -154,7 +166,7 @@ def run_facts(runs: dict, stretch=LATE) -> list[str]:
             jumps = np.diff(e[k])
             big = int(np.argmax(np.abs(jumps)))
             cells[3] = f"{jumps[big]:+.2g} ({t[k[big]]:.4g})"
-        if name != "none":
+        if not name.startswith("none"):
             fb, dep = d["edot_fb"][sel], d["edot_fb_deposited"][sel]
             if sel.sum() >= 3:
                 cells[:3] = [f"{np.mean(fb):.4g}", f"{np.mean(d['n_fb'][sel]):.1f}",
@@ -224,7 +236,9 @@ def report(a, methods) -> str:
             rel = path.relative_to(Path(a.doc).parent)
             lines += [f"**{what}**", "", f"![{what}]({rel.as_posix()})", ""]
         rows = late_slopes({n: r for n, r in runs.items()
-                            if n == "none" or n.endswith(("-a100", "-a100-fallback"))})
+                            if n.startswith("none")
+                            or n.endswith(("-a100", "-a100-fallback", "-a100-predict",
+                                           "-a100-fallback-predict"))})
         if rows:
             lines += ["**Table 4.1** (alpha_E = 100; slope of E = e_tot + e_acc_cum by least squares over "
                       "the stretch, E_unit per t_unit; the thesis's in brackets)", "",

@@ -239,7 +239,9 @@ class Simulation:
             self.scene.run.max_steps, st.steps + max_steps)
         split = self.bridge.state
         while st.t < t_target and st.steps < stop:
-            if self._accrete(st.dt):
+            # the coming step's length as the split chose it (shortened below to land on
+            # t_target): the horizon of a sink's predicted plunges
+            if self._accrete(st.dt, min(split.dt_next, t_target - st.t)):
                 split = self.bridge.state   # new forces without the swallowed gas
             dt, dt_sub = split.dt_next, split.dt_sub_next
             if not (math.isfinite(dt) and math.isfinite(dt_sub) and dt > 0.0):
@@ -339,10 +341,11 @@ class Simulation:
                                             and np.isfinite(self.points.velocities()).all()):
             self._crash("non-finite point-mass position or velocity")
 
-    def _accrete(self, dt: float) -> bool:
+    def _accrete(self, dt: float, dt_next: float) -> bool:
         """Let the stages that take gas out (a sink, hybrid.bh.sink) do so between two
         steps, where the state is synchronised (every kick of the step that ended is done;
-        ``dt`` is its length, over which the gas fell in). The forces are then brought up
+        ``dt`` is its length, over which the gas fell in; ``dt_next`` the coming
+        step's, within which a sink with accretion.predict takes what would plunge in). The forces are then brought up
         to date for the gas that is left (``_forces_without``; a full evaluation when a
         slow stage cannot do that locally, or with timestep.levels > 1) and the split chosen anew, so the step that
         follows starts from forces that are sums of equal and opposite pairs of the gas
@@ -357,7 +360,7 @@ class Simulation:
         sph.courant 0.3 / 0.15 / 0.075, 5-9x what all the other steps did."""
         gone = []
         for stage in self.stages.forces:
-            idx = stage.accrete(self.state.gas, self.points, self.state, dt)
+            idx = stage.accrete(self.state.gas, self.points, self.state, dt, dt_next)
             if idx is not None and len(idx):
                 gone.append(idx)
         if not gone:

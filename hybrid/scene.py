@@ -301,6 +301,10 @@ class AccretionParams:
                       "BH's softened pull departs from Newton's)", lo=0.0, unit="Rsun")
     f_acc: float = _p(0.8, "fraction of r_acc inside which gas is swallowed unchecked "
                       "(Phantom's f_acc)", lo=0.0, lo_open=True, hi=1.0)
+    predict: bool = _p(False, "the sink also swallows, at the step's start, the gas whose "
+                       "two-body orbit about the BH would carry it inside f_acc r_acc before "
+                       "the step ends (a plunge the substeps would otherwise integrate into "
+                       "the BH's softening)")
     rate: str = _p("bondi", "the accretion rate that powers the feedback: bondi (Bondi-Hoyle "
                    "at the BH, eqs. 2.14-2.15, as the thesis) or sink (the mass the sink "
                    "swallowed over the step), both capped at alpha_edd Mdot_Edd",

@@ -79,9 +79,10 @@ class Stage:
         none; the Bridge takes the smallest of every stage's limits (hybrid.bridge)."""
         return None
 
-    def accrete(self, gas, points, run, dt: float):
+    def accrete(self, gas, points, run, dt: float, dt_next: float = 0.0):
         """Between two steps, at a synchronised state (dt: the length of the step that
-        ended): the indices of the gas particles this stage takes out of the gas (a sink
+        ended; dt_next: the length the coming step will have, as the split chose it): the
+        indices of the gas particles this stage takes out of the gas (a sink
         swallowing them, having handed their mass, momentum and energy to the point masses
         and the run's ledgers), or None. The driver removes them from the gas, every stage
         and the split, and brings every force up to date (before_removal, after_removal;

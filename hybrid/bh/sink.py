@@ -11,6 +11,16 @@ swallowed
   velocity), and its specific angular momentum about the BH is small enough to fall in,
   |(x - x_BH) x (v - v_BH)| < sqrt(G M r_acc).
 
+With accretion.predict, also a particle at any distance whose two-body orbit about the BH
+(unsoftened, the BH's mass; the particle moving inward) would reach f_acc r_acc before the
+coming step ends (``fall_time``): it would be swallowed unchecked at the next check, and
+until then the substeps would integrate its fall toward the BH's softening, where the
+fast forces grow faster than the substep shrinks (thesis_sink, N = 2000, S at alpha_E =
+100 with the fallback: one such fall in one step at t = 519.4 moved e_tot + e_acc_cum -
+e_fb_cum by 2.6e-5 E_unit, 3x any other step of the late phase; 2026-12-18). Taken at
+the step's start instead, it leaves with its energy at a synchronised state as every
+other swallow does.
+
 The checks use the point masses unsoftened (the sink's own criterion, BBP95), and the state
 the driver hands over between two steps, where every kick is done and the state is
 synchronised (hybrid.driver.Simulation._accrete): the energy a particle takes out is its
@@ -140,29 +150,143 @@ def _self_potential(pos, mass, h, alive, j, kid):
     return phi
 
 
-def select_accreted(pos, vel, d2, ibh, pm_mass, pm_pos, pm_vel, r_acc, f_acc):
-    """Indices of the gas the BH (point mass ibh) swallows, nearest first (module
-    docstring: BBP95's checks); ``d2``: each particle's |x - x_BH|^2. G = 1."""
-    cand = np.flatnonzero(d2 < r_acc * r_acc)
-    if cand.size == 0:
-        return cand
-    m_bh, x_bh, v_bh = pm_mass[ibh], pm_pos[ibh], pm_vel[ibh]
-    d = np.sqrt(d2[cand])
-    dx, dv = pos[cand] - x_bh, vel[cand] - v_bh
-    with np.errstate(divide="ignore"):
-        e = 0.5 * (dv * dv).sum(axis=1) - m_bh / d
-    j = np.cross(dx, dv)
-    take = (e < 0.0) & ((j * j).sum(axis=1) < m_bh * r_acc)
-    for k in range(pm_mass.shape[0]):
-        if k == ibh:
+@nb.njit(cache=True)
+def _x_minus_sin(x):
+    """x - sin x without the cancellation of the difference at small x (its series)."""
+    if abs(x) > 0.25:
+        return x - math.sin(x)
+    x2, term, out = x * x, x, 0.0
+    for k in range(1, 8):                      # x^3 / 3! - x^5 / 5! + ... to x^15
+        term *= x2 / ((2 * k) * (2 * k + 1))
+        out += term if k % 2 == 1 else -term
+    return out
+
+
+@nb.njit(cache=True)
+def _sinh_minus_x(x):
+    """sinh x - x, likewise."""
+    if abs(x) > 0.25:
+        return math.sinh(x) - x
+    x2, term, out = x * x, x, 0.0
+    for k in range(1, 8):
+        term *= x2 / ((2 * k) * (2 * k + 1))
+        out += term
+    return out
+
+
+@nb.njit(cache=True)
+def _time_from_periapsis(x, e, j2, mu):
+    """Time a two-body orbit of specific energy e and squared specific angular momentum
+    j2 (G M = mu) takes from periapsis to radius x: Kepler's equation for the ellipse
+    (eccentric anomaly E: t = sqrt(a^3 / mu) (E - ecc sin E)) and its hyperbolic form
+    (t = sqrt(a^3 / mu) (ecc sinh F - F)), Murray & Dermott 1999, Solar System Dynamics,
+    sec. 2.4, and Battin 1999, sec. 4.5; Barker's equation for the parabola (e = 0 to
+    1e-14 of mu / x), in x - q so that a radial orbit needs no division: t = sqrt(2 / mu)
+    (q sqrt(x - q) + (x - q)^1.5 / 3). Near the parabola each term that cancels is taken
+    in a form that does not: 1 - ecc = -2 e j2 / (mu^2 (1 + ecc)), the anomaly from the
+    half-angle form, E - sin E and sinh F - F from their series (tests/unit/test_sink.py:
+    within 1e-10 of an integration of the orbit on every branch, 1e-11 from the parabola
+    on either side included)."""
+    s = 2.0 * e * j2 / (mu * mu)               # ecc^2 - 1
+    ecc = math.sqrt(max(1.0 + s, 0.0))
+    if abs(e) * x < 1e-14 * mu:
+        q = j2 / (2.0 * mu)
+        dx = max(x - q, 0.0)
+        return math.sqrt(2.0 / mu) * (q * math.sqrt(dx) + dx * math.sqrt(dx) / 3.0)
+    x_a = 2.0 * abs(e) * x / mu                # x / a
+    if e < 0.0:
+        om = -s / (1.0 + ecc)                   # 1 - ecc
+        if ecc == 0.0:
+            return 0.0                          # a circle: it is at its periapsis
+        half = min(max(0.5 * (x_a - om) / ecc, 0.0), 1.0)   # (1 - cos E) / 2
+        big_e = 2.0 * math.asin(math.sqrt(half))
+        a = mu / (2.0 * abs(e))
+        return math.sqrt(a * a * a / mu) * (om * big_e + ecc * _x_minus_sin(big_e))
+    em1 = s / (1.0 + ecc)                       # ecc - 1
+    half = max(0.5 * (x_a - em1) / ecc, 0.0)    # (cosh F - 1) / 2
+    f = 2.0 * math.asinh(math.sqrt(half))
+    a = mu / (2.0 * e)
+    return math.sqrt(a * a * a / mu) * (em1 * math.sinh(f) + _sinh_minus_x(f))
+
+
+@nb.njit(cache=True)
+def fall_time(dx, dv, mu, r_in):
+    """Time until a particle at dx, dv relative to a point mass (G M = mu) crosses
+    radius r_in on its two-body orbit; inf when it never does (periapsis >= r_in, or
+    moving outward: a bound orbit outward comes back only after its apoapsis, which a
+    particle that close and that bound has been swallowed long before), 0 when it is
+    inside already. The periapsis in the form without cancellation, q = j^2 / (mu +
+    sqrt(mu^2 + 2 e j^2)); the time is the difference of two times from periapsis."""
+    r = math.sqrt(dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2])
+    if r <= r_in:
+        return 0.0
+    rdot = dx[0] * dv[0] + dx[1] * dv[1] + dx[2] * dv[2]
+    if rdot >= 0.0:
+        return math.inf
+    v2 = dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2]
+    e = 0.5 * v2 - mu / r
+    jx = dx[1] * dv[2] - dx[2] * dv[1]
+    jy = dx[2] * dv[0] - dx[0] * dv[2]
+    jz = dx[0] * dv[1] - dx[1] * dv[0]
+    j2 = jx * jx + jy * jy + jz * jz
+    q = j2 / (mu + math.sqrt(max(mu * mu + 2.0 * e * j2, 0.0)))
+    if q >= r_in:
+        return math.inf
+    return max(_time_from_periapsis(r, e, j2, mu) - _time_from_periapsis(r_in, e, j2, mu),
+               0.0)
+
+
+@nb.njit(cache=True)
+def _plunging(pos, vel, x_bh, v_bh, mu, r_in, horizon, out):
+    """out[i]: particle i crosses r_in within ``horizon`` on its two-body orbit about the
+    BH (``fall_time``). A particle farther than r_in + v_in horizon, with v_in its speed
+    at r_in by energy conservation (the largest speed of its fall), cannot and is not
+    solved for."""
+    dx = np.empty(3)
+    dv = np.empty(3)
+    for i in range(pos.shape[0]):
+        for k in range(3):
+            dx[k] = pos[i, k] - x_bh[k]
+            dv[k] = vel[i, k] - v_bh[k]
+        r = math.sqrt(dx[0] * dx[0] + dx[1] * dx[1] + dx[2] * dx[2])
+        v2 = dv[0] * dv[0] + dv[1] * dv[1] + dv[2] * dv[2]
+        v_in = math.sqrt(v2 + 2.0 * mu * max(1.0 / r_in - 1.0 / r, 0.0))
+        if r - r_in > v_in * horizon:
+            out[i] = False
             continue
-        dk = pos[cand] - pm_pos[k]
-        vk = vel[cand] - pm_vel[k]
-        e_k = 0.5 * (vk * vk).sum(axis=1) - pm_mass[k] / np.sqrt((dk * dk).sum(axis=1))
-        take &= e < e_k
-    take |= d < f_acc * r_acc
-    out = cand[take]
-    return out[np.argsort(d[take], kind="stable")]
+        out[i] = fall_time(dx, dv, mu, r_in) < horizon
+
+
+def select_accreted(pos, vel, d2, ibh, pm_mass, pm_pos, pm_vel, r_acc, f_acc,
+                    horizon=0.0):
+    """Indices of the gas the BH (point mass ibh) swallows, nearest first (module
+    docstring: BBP95's checks, and with ``horizon`` > 0 the plunges that would cross
+    f_acc r_acc within it, wherever they are); ``d2``: each particle's |x - x_BH|^2.
+    G = 1."""
+    take = np.zeros(pos.shape[0], np.bool_)
+    if horizon > 0.0:
+        _plunging(pos, vel, pm_pos[ibh], pm_vel[ibh], float(pm_mass[ibh]),
+                  f_acc * r_acc, horizon, take)
+    cand = np.flatnonzero(d2 < r_acc * r_acc)
+    if cand.size:
+        m_bh, x_bh, v_bh = pm_mass[ibh], pm_pos[ibh], pm_vel[ibh]
+        d = np.sqrt(d2[cand])
+        dx, dv = pos[cand] - x_bh, vel[cand] - v_bh
+        with np.errstate(divide="ignore"):
+            e = 0.5 * (dv * dv).sum(axis=1) - m_bh / d
+        j = np.cross(dx, dv)
+        ok = (e < 0.0) & ((j * j).sum(axis=1) < m_bh * r_acc)
+        for k in range(pm_mass.shape[0]):
+            if k == ibh:
+                continue
+            dk = pos[cand] - pm_pos[k]
+            vk = vel[cand] - pm_vel[k]
+            e_k = 0.5 * (vk * vk).sum(axis=1) - pm_mass[k] / np.sqrt((dk * dk).sum(axis=1))
+            ok &= e < e_k
+        ok |= d < f_acc * r_acc
+        take[cand[ok]] = True
+    out = np.flatnonzero(take)
+    return out[np.argsort(d2[out], kind="stable")]
 
 
 class Sink(Stage):
@@ -174,6 +298,7 @@ class Sink(Stage):
     def __init__(self, acc, bh, hydro, self_gravity: bool, average: bool):
         self.r_acc = acc.accretion_radius(bh)
         self.f_acc = acc.f_acc
+        self.predict = bool(acc.predict)
         # the hydro's kernel and h-rho law: the neighbours' h after a swallow (the ledger)
         self.hydro = hydro
         self.kid = int(hydro.kid)
@@ -185,7 +310,9 @@ class Sink(Stage):
     def describe(self) -> str:
         return (f"sink: gas within {self.f_acc:g} x r_acc = {self.f_acc * self.r_acc:g} Rsun "
                 f"swallowed, within r_acc = {self.r_acc:g} Rsun if bound, most bound to the "
-                "BH and j < sqrt(G M r_acc); mass, momentum and spin to the BH")
+                "BH and j < sqrt(G M r_acc)"
+                + ("; and what would fall inside f_acc r_acc within the coming step"
+                   if self.predict else "") + "; mass, momentum and spin to the BH")
 
     def references(self) -> tuple[str, ...]:
         return ("Bate, Bonnell & Price 1995, MNRAS 277, 362, sec. 2.3 (accretion checks)",
@@ -194,16 +321,19 @@ class Sink(Stage):
     # no forces of its own to bring up to date after a swallow
     LOCAL_REMOVAL = True
 
-    def accrete(self, gas, points, run, dt: float):
-        """Swallow what the checks select: the BH takes mass, momentum and spin, the
-        run's ledgers the energy (module docstring); returns the swallowed indices."""
+    def accrete(self, gas, points, run, dt: float, dt_next: float = 0.0):
+        """Swallow what the checks select (with accretion.predict, also what would plunge
+        inside f_acc r_acc within ``dt_next``, the coming step): the BH takes mass,
+        momentum and spin, the run's ledgers the energy (module docstring); returns the
+        swallowed indices."""
         ibh = points.index("bh")
         pm_m, pm_x, pm_v = points.masses(), points.positions(), points.velocities()
         if self._d2 is None or self._d2.shape[0] != gas.n:
             self._d2 = np.empty(gas.n)
         distances2(gas.pos, pm_x[ibh], self._d2)
         idx = select_accreted(gas.pos, gas.vel, self._d2, ibh, pm_m, pm_x, pm_v,
-                              self.r_acc, self.f_acc)
+                              self.r_acc, self.f_acc,
+                              horizon=dt_next if self.predict else 0.0)
         self.mdot = 0.0
         if idx.size == 0:
             return idx

@@ -130,11 +130,89 @@ def test_checks_of_bate_bonnell_and_price():
                                f_acc).size == 0
 
 
+def _fall_time_by_integration(dx, dv, mu, r_in):
+    """The same time by integrating the two-body problem (scipy's DOP853 to 1e-13) to
+    the crossing of r_in: independent of Kepler's equation and its branches."""
+    from scipy.integrate import solve_ivp
+
+    def f(t, y):
+        r = np.linalg.norm(y[:3])
+        return np.r_[y[3:], -mu * y[:3] / r ** 3]
+
+    def cross(t, y):
+        return np.linalg.norm(y[:3]) - r_in
+    cross.terminal = True
+    sol = solve_ivp(f, (0.0, 100.0), np.r_[dx, dv], method="DOP853", rtol=1e-13,
+                    atol=1e-15, events=cross)
+    return sol.t_events[0][0] if sol.t_events[0].size else np.inf
+
+
+@pytest.mark.parametrize("case", ["ellipse", "hyperbola", "parabola", "radial ellipse",
+                                  "radial hyperbola", "near parabola", "near-parabolic ellipse",
+                                  "near-parabolic hyperbola"])
+def test_fall_time_is_the_two_body_orbits(case):
+    """fall_time (accretion.predict) against an integration of the orbit to 1e-10, on each
+    branch of Kepler's equation and the radial and parabolic limits."""
+    from hybrid.bh.sink import fall_time
+    mu, r_in = 15.0, 0.8
+    x = np.array([3.0, 0.4, -0.2])
+    v_esc = np.sqrt(2 * mu / np.linalg.norm(x))
+    radial = -x / np.linalg.norm(x)
+    side = np.cross(x, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    speed, tang = {"ellipse": (0.7, 0.08), "hyperbola": (1.6, 0.1), "parabola": (1.0, 0.1),
+                   "radial ellipse": (0.5, 0.0), "radial hyperbola": (2.0, 0.0),
+                   "near parabola": (1.0 + 1e-13, 0.1),
+                   # where Kepler's equation cancels: E - sin E taken as written is off by
+                   # 7e-6 / 8e-6 of the time here (2026-12-18)
+                   "near-parabolic ellipse": (1.0 - 1e-11, 0.1),
+                   "near-parabolic hyperbola": (1.0 + 1e-11, 0.1)}[case]
+    d = radial + tang * side
+    v = speed * v_esc * d / np.linalg.norm(d)
+    t = fall_time(x, v, mu, r_in)
+    assert np.isfinite(t) and t > 0.0
+    assert t == pytest.approx(_fall_time_by_integration(x, v, mu, r_in), rel=1e-10)
+    # outward, or a periapsis outside r_in: never
+    assert fall_time(x, -v, mu, r_in) == np.inf
+    v_wide = 0.9 * v_esc * (radial + 2.0 * side) / np.linalg.norm(radial + 2.0 * side)
+    e = 0.5 * v_wide @ v_wide - mu / np.linalg.norm(x)
+    j2 = np.sum(np.cross(x, v_wide) ** 2)
+    assert j2 / (mu + np.sqrt(mu * mu + 2 * e * j2)) > 1.05 * r_in    # its periapsis
+    assert fall_time(x, v_wide, mu, r_in) == np.inf
+    assert fall_time(0.5 * x / np.linalg.norm(x), v, mu, r_in) == 0.0
+
+
+def test_the_sink_predicts_a_plunge_within_the_coming_step():
+    """With a horizon (accretion.predict: the coming step), a particle far outside r_acc
+    that would cross f_acc r_acc within it is taken, and not with a horizon a hair shorter
+    than its fall; a faster one in the same place is taken, one moving out is not, and the
+    checks inside r_acc are as without a horizon."""
+    m = np.array([15.0])
+    x = np.zeros((1, 3))
+    v = np.zeros((1, 3))
+    r_acc, f_acc = 1.0, 0.8
+    pos = np.array([[3.0, 0.0, 0.0], [0.0, 3.0, 0.0], [0.0, 0.0, 3.0], [0.0, 0.9, 0.0]])
+    vel = np.array([[-2.0, 0.1, 0.0], [0.0, -4.0, 0.0], [0.0, 0.0, 2.0], [0.1, 0.0, 0.0]])
+    d2 = (pos ** 2).sum(axis=1)
+    t_fall = _fall_time_by_integration(pos[0], vel[0], 15.0, f_acc * r_acc)
+    assert _fall_time_by_integration(pos[1], vel[1], 15.0, f_acc * r_acc) < t_fall
+    assert select_accreted(pos, vel, d2, 0, m, x, v, r_acc, f_acc).tolist() == [3]
+    assert select_accreted(pos, vel, d2, 0, m, x, v, r_acc, f_acc,
+                           horizon=t_fall * (1 - 1e-6)).tolist() == [3, 1]
+    got = select_accreted(pos, vel, d2, 0, m, x, v, r_acc, f_acc,
+                          horizon=t_fall * (1 + 1e-6))
+    assert got.tolist() == [3, 0, 1]      # nearest first, ties in index order
+
+
 def test_scene_keys_of_the_sink():
     base = ["star.n_particles=300"]
     s = hybrid.Scene.from_toml(SCENES / "thesis.toml", base + ["accretion.sink=true"])
     assert s.accretion.accretion_radius(s.bh) == pytest.approx(2 * s.bh.softening)
     assert "bh.sink" in hybrid.pipeline.build_stages(s).names()
+    assert not hybrid.pipeline.build_stages(s).sink.predict
+    sp = hybrid.Scene.from_toml(SCENES / "thesis.toml",
+                                base + ["accretion.sink=true", "accretion.predict=true"])
+    assert "coming step" in hybrid.pipeline.build_stages(sp).sink.describe()
     assert "bh.sink" not in hybrid.pipeline.build_stages(
         hybrid.Scene.from_toml(SCENES / "thesis.toml", base)).names()
     with pytest.raises(SceneError, match="accretion.rate"):
@@ -144,7 +222,8 @@ def test_scene_keys_of_the_sink():
                                base + ["accretion.sink=true", "bh.softening=0"])
 
 
-def test_gas_falls_onto_the_sink(tmp_path):
+@pytest.mark.parametrize("predict", ["false", "true"])
+def test_gas_falls_onto_the_sink(tmp_path, predict):
     """A small unrelaxed star plunges to periastron 0.3 past a BH with r_acc = 0.3: mass (gas + BH) kept to round-off, momentum to
     round-off, the BH grows by what the gas lost, the snapshots hold fewer particles, and
     e_tot + e_acc_cum varies by at most 1.38e-3 of e_acc_cum (1.5x the 9.2e-4 of a full
@@ -152,12 +231,14 @@ def test_gas_falls_onto_the_sink(tmp_path):
     e_tot alone moves by 90% of |E| (2026-12-18, the sink acting between steps: the
     scheme's error, 2.06e-4 / 2.25e-4 at half the Courant factor, second order; swallowing
     before the closing slow kick it was 1.7e-3 and 4.7e-4, and without the neighbours'
-    softening jump in the ledger 1.1e-2 at either step)."""
+    softening jump in the ledger 1.1e-2 at either step). The same with accretion.predict
+    (1.12e-3, 77 swallowed either way)."""
     from hybrid.io.snapshot import read_snapshot
 
     sets = ["star.n_particles=300", "star.relax=false", "orbit.periastron=0.3",
             "orbit.separation=5.0", "run.t_end=1.5", "output.diagnostics_dt=0.05",
-            "output.snapshot_dt=0.75", "accretion.sink=true", "accretion.r_acc=0.3"]
+            "output.snapshot_dt=0.75", "accretion.sink=true", "accretion.r_acc=0.3",
+            f"accretion.predict={predict}"]
     scene = hybrid.Scene.from_toml(SCENES / "thesis.toml", sets)
     sim = hybrid.Simulation(scene, tmp_path / "run").run()
     d = sim.diagnostics
