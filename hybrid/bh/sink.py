@@ -19,7 +19,8 @@ fast forces grow faster than the substep shrinks (thesis_sink, N = 2000, S at al
 100 with the fallback: one such fall in one step at t = 519.4 moved e_tot + e_acc_cum -
 e_fb_cum by 2.6e-5 E_unit, 3x any other step of the late phase; 2026-12-18). Taken at
 the step's start instead, it leaves with its energy at a synchronised state as every
-other swallow does.
+other swallow does (the same run at 7b07a42 with it: largest late change between two
+diagnostics rows 2.6e-6, the steps within 1.5%; docs/thesis-reproduction.md).
 
 The checks use the point masses unsoftened (the sink's own criterion, BBP95), and the state
 the driver hands over between two steps, where every kick is done and the state is
