@@ -185,6 +185,32 @@ def run_facts(runs: dict, stretch=LATE) -> list[str]:
     return lines
 
 
+def run_costs(base: Path, names) -> list[str]:
+    """Per member, from its checkpoint: the wall time of the run over all its segments,
+    its steps, and the code each segment ran (hybrid.provenance; runs older than
+    that record show none)."""
+    import json
+
+    import h5py
+
+    from hybrid.provenance import describe
+
+    lines = ["| member | steps | wall s (all segments) | code |", "|---|---|---|---|"]
+    for name in names:
+        ck = base / name / "checkpoint.h5"
+        if not ck.is_file():
+            continue
+        with h5py.File(ck, "r") as f:
+            extra = json.loads(f["run"].attrs["extra_json"])
+            steps = int(f["run"].attrs["steps"])
+        wall = extra.get("wall_s")
+        code = "; ".join(f"{describe(c)} from t = {c.get('from_t', 0.0):.4g}"
+                         for c in extra.get("code", [])) or "not recorded"
+        lines.append(f"| {name} | {steps} | "
+                     f"{'' if wall is None else f'{wall:.0f}'} | {code} |")
+    return lines
+
+
 def report(a, methods) -> str:
     """The generated part of the doc (figures written next to it)."""
     figdir = Path(a.doc).parent / "images" / "thesis-reproduction"
@@ -261,6 +287,9 @@ def report(a, methods) -> str:
         lines += [f"**The runs at a glance** (Msun at the last row; the late stretch t = "
                   f"{LATE[0]:g}-{LATE[1]:g}; E = e_tot + e_acc_cum)", ""] \
             + run_facts(runs) + [""]
+        lines += ["**What each member cost, and the code that ran it** (from its "
+                  "checkpoint; the wall time is the run's own, whatever else shared the "
+                  "cores)", ""] + run_costs(base, runs) + [""]
     lines.append(END)
     return "\n".join(lines) + "\n"
 

@@ -33,6 +33,7 @@ from hybrid.io.diagnostics import COLUMNS, DiagnosticsWriter, keep_diagnostics_u
 from hybrid.io.snapshot import write_snapshot
 from hybrid.nbody import PointMasses
 from hybrid.pipeline import build_stages
+from hybrid.provenance import record_segment
 from hybrid.resources import check_memory
 from hybrid.scene import Scene, SceneError, resume_scene
 from hybrid.sph.density import DensityError
@@ -459,6 +460,8 @@ class Simulation:
         if self._started:
             return
         self._started = True
+        # which code ran each segment of the run (checkpoints keep it; hybrid info shows it)
+        record_segment(self.state.extra, self.state.t)
         if self._resumed:
             self._start_resumed()
             return

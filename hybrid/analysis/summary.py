@@ -15,6 +15,7 @@ import h5py
 import numpy as np
 
 from hybrid.analysis.diagnostics import conserved_energy
+from hybrid.provenance import describe
 
 __all__ = ["run_summary", "snapshot_summary", "format_duration"]
 
@@ -35,11 +36,13 @@ def run_summary(run_dir: str | Path) -> list[str]:
     d = read_diagnostics(diag) if diag.is_file() and diag.stat().st_size else None
     ckpt = run_dir / "checkpoint.h5"
     t_ckpt = n_gas = wall = None
+    code = []
     if ckpt.is_file():
         with h5py.File(ckpt, "r") as f:
             t_ckpt = float(f["run"].attrs["t"])
             extra = json.loads(f["run"].attrs["extra_json"])
             wall = extra.get("wall_s")
+            code = extra.get("code", [])
             n_gas = int(f["gas/mass"].shape[0]) if "gas" in f else 0
     if d is None or d["t"].size == 0:
         lines.append("  no diagnostics rows yet")
@@ -55,6 +58,9 @@ def run_summary(run_dir: str | Path) -> list[str]:
     if wall is not None:
         lines.append(f"  wall time to the last checkpoint {wall:.1f} s"
                      + (f" ({wall / t_ckpt:.3g} s per t_unit)" if t_ckpt else ""))
+    if code:
+        lines.append("  code: " + "; ".join(
+            f"hybrid {describe(c)} from t = {c.get('from_t', 0.0):.6g}" for c in code))
     if n_gas is not None:
         lines.append(f"  gas particles {n_gas}")
     if "bh_mass" in d and d["bh_mass"][-1] > 0:

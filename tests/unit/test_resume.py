@@ -127,6 +127,7 @@ def test_resume_cli(tmp_path, capsys):
     info = capsys.readouterr().out
     assert "(finished)" in info and "wall time" in info and "t = 0.02 of" in info
     assert "stages: sph.hydro" in info and "energy:" in info
+    assert f"code: hybrid {hybrid.__version__}" in info and "from t = 0" in info
     before = {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in out.rglob("*") if p.is_file()}
     assert main(["resume", str(out), "--set", "sph.n_neighbours=64"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -150,6 +151,20 @@ def test_resume_cli(tmp_path, capsys):
     info = capsys.readouterr().out
     assert f"t = {t_end:.6g}" in info and "gas: N = " in info
     assert main(["info", str(out / "diagnostics.csv")]) == 2   # neither run, snapshot nor scene
+
+
+def test_each_segment_of_a_run_records_its_code():
+    """RunState.extra["code"]: one entry per segment whose code differs from the last
+    (a resume by the same code adds none), with the time it started from."""
+    from hybrid.provenance import code_version, describe, record_segment
+    extra = {}
+    record_segment(extra, 0.0)
+    record_segment(extra, 3.0)
+    assert extra["code"] == [{**code_version(), "from_t": 0.0}]
+    extra["code"][0]["commit"] = "0000000"        # as if an older commit ran the start
+    record_segment(extra, 5.0)
+    assert [c["from_t"] for c in extra["code"]] == [0.0, 5.0]
+    assert describe(extra["code"][0]).startswith(f"{hybrid.__version__} at 0000000")
 
 
 def test_a_nan_stops_the_run_with_a_crash_snapshot(tmp_path):
