@@ -300,8 +300,6 @@ class Simulation:
             self._kick_fast(0.5 * h, k)
             gas.pos += h * gas.vel
             self.hydro.wrap(gas.pos)
-            for stage in self.stages.forces:
-                stage.drift(gas, h)
             if self.points is not None:
                 # a trial step above the substep: one IAS15 step per drift when the point
                 # masses allow it (exact_finish_time shortens it to land on t_k)
@@ -318,6 +316,13 @@ class Simulation:
         np.maximum(gas.u, 0.0, out=gas.u)
         self._slow_forces()
         acc_close, du_close = bridge.close(gas, self.points)
+        for stage in self.stages.fast:
+            # the part of a fast force the substeps held fixed (the averaged softening's
+            # h): its change over the step is a slow force, kicked here both ways
+            closing = stage.closing_forces(gas, self.points)
+            if closing is not None:
+                acc_close += closing[0]
+                self.points.kick(half * closing[1])
         bridge.split(gas, self.points)  # the next step's split, at the same state
         gas.vel[:] = v_half + half * acc_close
         gas.u[:] = u_half + half * du_close
@@ -416,6 +421,8 @@ class Simulation:
     def _forces(self) -> None:
         """All forces at the current state, and the split of the next step."""
         self._slow_forces()
+        for stage in self.stages.fast:
+            stage.rebase(self.state.gas)
         self._fast_forces()
         self.bridge.split(self.state.gas, self.points)
 

@@ -66,10 +66,17 @@ class Stage:
         (the density of ``split.update`` on a substep), else use the state of the last
         ``compute``."""
 
-    def drift(self, gas, dt: float) -> None:
-        """After the gas drifted by dt: advance what the stage predicts between its computes
-        (the hydro's h with the averaged point-mass softening, which the coupling reads on
-        every substep)."""
+    def rebase(self, gas) -> None:
+        """Fast stages, at a synchronised state whose slow forces were just evaluated
+        (before the fast ones): take up what the fast forces of the coming step hold fixed
+        (the averaged point-mass softening's h, hybrid.gravity.coupling)."""
+
+    def closing_forces(self, gas, points):
+        """Fast stages, at a step's closing full evaluation (after the slow forces): the
+        part of the stage's force that the substeps did not carry, as (gas acc (N, 3),
+        point-mass acc (n_pm, 3)) for the closing slow kick, or None; the stage is then
+        rebased and computed at the new state (the next step's first kick)."""
+        return None
 
     #: one line for ``hybrid info`` on the step limit of ``timesteps`` ("" for none)
     TIMESTEP_DOC: str = ""

@@ -8,6 +8,20 @@ each gas particle) and ``energy_c`` (the coupling energy sum_i m_i pot_i) at the
 positions; ``kick`` applies both. The forces are those of hybrid.gravity.point_mass: each
 point mass acts as a mass spread by the SPH kernel with its softening length as h, and the
 gas pulls back with equal and opposite pair forces (momentum conserved to round-off).
+
+With StarSmasher's averaged softening (gravity.point_mass_softening = "average") the force
+depends on each gas particle's h as well, and h is brought up to date only by the slow
+forces' density pass. Over a step the fast part is the coupling with every h held at its
+value when the step began, E_c(x; h_ref) (a function of the positions alone, as r-RESPA's
+fast potential must be: Tuckerman et al. 1992), and the rest, E_c(x; h) - E_c(x; h_ref), is
+slow: its force at the step's end, the coupling's change from h_ref to the new h (the
+grad-h term is in zeta, which the hydro carries), is handed to the closing kick both ways
+by ``closing_forces``, which then rebases the fast part on the new h. With one global step
+this is the plain KDK of the full force at the current h: max |dE/E| 1.42e-4 / 3.6e-5 /
+1.06e-5 at sph.courant 0.3 / 0.15 / 0.075 on tests/unit/test_point_mass.py's BH-inside case
+(2026-12-22), against 3.6e-4 / 1.1e-4 / 3.3e-5 when the coupling read h drifted by div v on
+the substeps. With the fast/slow split the error still falls only as the step (2.3e-3 /
+1.2e-3 / 5.9e-4; the cause is not in the coupling's h: docs/scenes.md).
 """
 from __future__ import annotations
 
@@ -27,7 +41,7 @@ class PointMassCoupling(Stage):
     level = "fast"
     # the point masses' pull on each gas particle, and their potential there, at the last
     # compute (the potential marks the remnant's centre in the diagnostics)
-    ARRAYS = ("acc", "pot")
+    ARRAYS = ("acc", "pot", "h_ref")
     # the gas's pull on each point mass (the next step's first kick of the point masses),
     # and the coupling energy of the last compute: kept so that a run resumed from its
     # checkpoint measures (Simulation.measure) what it measured when it stopped
@@ -37,6 +51,9 @@ class PointMassCoupling(Stage):
         self.kid = int(kid)
         # gravity.point_mass_softening = "average": StarSmasher's 1/2 [F(r, eps) + F(r, h_i)]
         self.average = bool(average)
+        # with the averaged softening: the h the fast part uses over the step (each
+        # particle's h when the step began; module docstring)
+        self.h_ref = None
         self.acc = None
         self.pm_acc = None
         self.pot = None
@@ -56,7 +73,41 @@ class PointMassCoupling(Stage):
             self.acc[:] = 0.0
         self.pm_acc, self.pot, self.energy_c = point_mass_forces(
             gas.pos, gas.mass, points.positions(), points.masses(), points.softenings,
-            self.kid, self.acc, h=gas.h if self.average else None)
+            self.kid, self.acc, h=self._h(gas) if self.average else None)
+
+    def _h(self, gas) -> np.ndarray:
+        """The smoothing lengths the averaged softening uses: the step's h_ref (taken at
+        the first compute, or one that no longer fits the gas, from gas.h)."""
+        if self.h_ref is None or self.h_ref.shape != gas.h.shape:
+            self.h_ref = gas.h.copy()
+        return self.h_ref
+
+    def closing_forces(self, gas, points):
+        """At the closing full evaluation of a step (the slow forces just gave every h its
+        new value): the slow part of the averaged softening's coupling, its force at the new
+        h less its force at the step's h_ref, as (gas acc (N, 3), point-mass acc (n_pm, 3))
+        for the closing slow kick (equal and opposite pair forces: momentum exact); then the
+        fast part is rebased on the new h and computed again (the next step's first kick,
+        and the energy of the new state). None without the averaged softening (nothing of
+        the coupling is slow)."""
+        if not self.average:
+            return None
+        x, m, eps = points.positions(), points.masses(), points.softenings
+        acc_new = np.zeros((gas.n, 3))
+        pm_new, _, _ = point_mass_forces(gas.pos, gas.mass, x, m, eps, self.kid, acc_new,
+                                         h=gas.h)
+        acc_new -= self.acc
+        pm_new -= self.pm_acc
+        self.rebase(gas)
+        self.compute(gas, points)
+        return acc_new, pm_new
+
+    def rebase(self, gas) -> None:
+        """With the averaged softening, take each particle's current h as the fast part's
+        (at a synchronised state whose slow forces were just evaluated, before the fast
+        ones)."""
+        if self.average:
+            self.h_ref = gas.h.copy()
 
     def kick(self, gas, points, dt: float) -> None:
         """The gas with the point masses' pull, and the point masses (through REBOUND) with

@@ -280,7 +280,7 @@ class Hydro(Stage):
         With ``update`` the h, rho, Omega, div v, curl v (and zeta) and the EOS of the
         particles ``split.update`` (the members of every level ending the substep) are first
         brought to the current positions and u, on the last tree refitted to the current
-        positions (the others keep the values of the last full pass, or their drift): the
+        positions (the others keep the values of the last full pass): the
         Bridge's coupling substeps. Without it, the state of the last full pass is used."""
         members = split.members
         p = self.p
@@ -311,26 +311,6 @@ class Hydro(Stage):
         if self.visc != VISCOSITY_IDS["starsmasher"]:
             return gas.cs
         return np.sqrt(5.0 / 3.0 * gas.pressure / gas.rho)
-
-    def drift(self, gas, dt: float) -> None:
-        """With the averaged point-mass softening the coupling reads h on every substep, so
-        h drifts with the gas as predict_density drifts it, h = h exp(div v dt / 3 Omega)
-        (Springel 2005 sec. 5): the coupling force then follows h to second order (with the
-        h of the last density pass it lagged by a step, and the energy error fell only as
-        dt, measured 2026-12-17). Without it h is not read between density passes."""
-        if self.point_mass_zeta:
-            self._lists_valid = False
-            if self.p.h_law == "limited":
-                gas.h *= np.exp(self._h_slope(gas) * gas.divv * dt / gas.omega)
-            else:
-                gas.h *= np.exp(gas.divv * (dt / 3.0) / gas.omega)
-                np.clip(gas.h, self.p.hfloor, self.p.hceiling, out=gas.h)
-
-    def _h_slope(self, gas, idx=slice(None)):
-        """-d ln h / d ln rho of sph.h_law at the particles idx (hybrid.sph.density)."""
-        p = self.p
-        return h_log_slope(gas.h[idx], gas.rho[idx], gas.mass[idx], p.n_neighbours, p.hfloor,
-                           p.h_law)
 
     def _add_point_mass_zeta(self, gas, points, idx=None) -> None:
         """With the averaged point-mass softening, the point masses' grad-h term in zeta

@@ -158,6 +158,7 @@ def test_averaged_softening_force_is_minus_the_gradient_of_the_energy(with_zeta)
 
     def energy_and_acc():
         sim._slow_forces()
+        sim.coupling.rebase(gas)   # the coupling at the new h (a full evaluation's order)
         sim._fast_forces()
         return (sum(s.energy(gas, sim.points) for s in sim.stages.forces),
                 gas.acc + sim.coupling.acc)
@@ -182,16 +183,22 @@ def test_averaged_softening_force_is_minus_the_gradient_of_the_energy(with_zeta)
         assert max(errors) > 0.05
 
 
-def test_averaged_softening_conserves_energy():
-    """The BH (h_BH = 1) inside a small unrelaxed star, one global step: max |dE/E| over
-    0.4 t_unit 4.1e-4 at sph.courant 0.3 (1.5e-4 at 0.15, 7.4e-5 at 0.075; measured
-    2026-12-17), against 0.14 without the grad-h term."""
+def test_averaged_softening_conserves_energy_at_second_order():
+    """The BH (h_BH = 1) inside a small unrelaxed star, one global step, 0.4 t_unit: max
+    |dE/E| 1.42e-4 at sph.courant 0.3 and 3.6e-5 at 0.15 (second order; measured 2026-12-22,
+    `python benchmarks/accuracy/averaged_softening.py`), against 0.14 without the grad-h term
+    and 3.6e-4 / 1.1e-4 while the coupling read h drifted on the substeps instead of the
+    step's h with the change to the new h in the closing kick (hybrid.gravity.coupling)."""
     import hybrid
 
-    sim = hybrid.Simulation(_averaged_scene(["run.t_end=0.4",
-                                             "output.diagnostics_dt=0.02"])).run()
-    e = sim.diagnostics["e_tot"]
-    assert np.max(np.abs(e / e[0] - 1)) < 1e-3
+    errors = []
+    for courant in (0.3, 0.15):
+        sim = hybrid.Simulation(_averaged_scene([f"sph.courant={courant}", "run.t_end=0.4",
+                                                 "output.diagnostics_dt=0.02"])).run()
+        e = sim.diagnostics["e_tot"]
+        errors.append(np.max(np.abs(e / e[0] - 1)))
+    assert errors[0] < 2.5e-4
+    assert errors[1] < 0.35 * errors[0]   # second order: 1/4; first: 1/2
 
 
 def test_starsmasher_compact_object_limit_equals_tstep():
