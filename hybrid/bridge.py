@@ -352,10 +352,18 @@ class Bridge:
         else:
             sp.dt_next, sp.dt_sub_next = float(part[k]), d_sub
             fast = d < part[k]
+            # particles whose forces follow the point masses' motion in a way the slow
+            # forces cannot (the averaged softening's grad-h term): fast, on the finest
+            # level
+            must = coupling.must_be_fast(gas, points, sp.dt_next)
+            if must is not None:
+                fast |= must
             level = fast.astype(np.int8)
             if levels > 1:
                 n_levels, lv = self._levels(sp.dt_next, d_sub, d_own[fast], levels, n)
                 level[fast] = lv
+                if must is not None:
+                    level[must] = n_levels
         sp.level = level
         if sp.acc_lv.shape[0] != n_levels:
             sp.acc_lv, sp.du_lv = np.zeros((n_levels, n, 3)), np.zeros((n_levels, n))

@@ -744,15 +744,15 @@ def resume_scene(text: str, overrides: list[str], base_dir: Path) -> "Scene":
 
 
 def _split_notices(sections: dict) -> tuple[str, ...]:
-    """The averaged point-mass softening with the fast/slow split is first order in the step
-    (the coupling is fast, its h-dependence through zeta slow; docs/scenes.md): say so."""
+    """The averaged point-mass softening with the split's levels of substeps is not second
+    order in the step (measured; with one level it is: docs/scenes.md): say so."""
     g, ts = sections.get("gravity"), sections.get("timestep") or TimestepParams()
     if g is None or g.point_mass_softening != "average" or not ts.subcycle \
-            or sections.get("bh") is None:
+            or ts.levels == 1 or sections.get("bh") is None:
         return ()
-    return ("gravity.point_mass_softening = 'average' with timestep.subcycle = true: the "
-            "energy error is first order in the step (measured, docs/scenes.md); set "
-            "timestep.subcycle = false for second order",)
+    return ("gravity.point_mass_softening = 'average' with timestep.levels > 1: the energy "
+            "error falls slower than the step squared (measured, docs/scenes.md); set "
+            "timestep.levels = 1 for second order",)
 
 
 def _profile_fallback(star, base_dir: Path) -> tuple[str, ...]:

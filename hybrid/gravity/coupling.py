@@ -20,8 +20,10 @@ by ``closing_forces``, which then rebases the fast part on the new h. With one g
 this is the plain KDK of the full force at the current h: max |dE/E| 1.42e-4 / 3.6e-5 /
 1.06e-5 at sph.courant 0.3 / 0.15 / 0.075 on tests/unit/test_point_mass.py's BH-inside case
 (2026-12-22), against 3.6e-4 / 1.1e-4 / 3.3e-5 when the coupling read h drifted by div v on
-the substeps. With the fast/slow split the error still falls only as the step (2.3e-3 /
-1.2e-3 / 5.9e-4; the cause is not in the coupling's h: docs/scenes.md).
+the substeps. With the fast/slow split, every particle whose kernel may reach a point mass
+during the step is fast (``must_be_fast``): its grad-h term follows the point mass's
+motion on the substeps (1.9e-4 / 4.8e-5 / 1.2e-5; first order, 2.3e-3 / 1.2e-3 / 5.9e-4,
+while such particles could be slow).
 """
 from __future__ import annotations
 
@@ -101,6 +103,27 @@ class PointMassCoupling(Stage):
         self.rebase(gas)
         self.compute(gas, points)
         return acc_new, pm_new
+
+    def must_be_fast(self, gas, points, dt: float):
+        """(N,) bool: the particles the split must make fast for a step of dt, or None.
+        With the averaged softening, each particle whose kernel may reach a point mass
+        during the step (|x_i - x_k| - |v_i - v_k| dt < 2 h_i): its force and its grad-h
+        term in zeta then depend on its distance to the point mass, which changes on the
+        substeps' time scale, so its pairs and density must be evaluated there. Left slow,
+        such particles made the split's energy error first order in the step (2.3e-3 /
+        1.2e-3 / 5.9e-4 at sph.courant 0.3 / 0.15 / 0.075 on the BH-inside case of
+        tests/unit/test_point_mass.py; 1.9e-4 / 4.8e-5 / 1.2e-5 with them fast, 2026-12-22)."""
+        if not self.average:
+            return None
+        x, v = points.positions(), points.velocities()
+        need = np.zeros(gas.n, np.bool_)
+        for k in range(len(x)):
+            d = gas.pos - x[k]
+            w = gas.vel - v[k]
+            reach = np.sqrt(np.einsum("ij,ij->i", d, d)) - dt * np.sqrt(
+                np.einsum("ij,ij->i", w, w))
+            need |= reach < 2.0 * gas.h
+        return need
 
     def rebase(self, gas) -> None:
         """With the averaged softening, take each particle's current h as the fast part's

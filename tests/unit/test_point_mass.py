@@ -201,6 +201,29 @@ def test_averaged_softening_conserves_energy_at_second_order():
     assert errors[1] < 0.35 * errors[0]   # second order: 1/4; first: 1/2
 
 
+def test_averaged_softening_with_the_split_is_second_order():
+    """The same case with the fast/slow split: the particles whose kernel may reach the BH
+    during the step are fast (PointMassCoupling.must_be_fast), and max |dE/E| is 1.86e-4
+    at sph.courant 0.3 and 4.8e-5 at 0.15 (measured 2026-12-22); 2.3e-3 and 1.15e-3, first
+    order, while they could be slow."""
+    import hybrid
+
+    errors = []
+    for courant in (0.3, 0.15):
+        sim = hybrid.Simulation(_averaged_scene([
+            f"sph.courant={courant}", "run.t_end=0.4", "output.diagnostics_dt=0.02",
+            "timestep.subcycle=true"]))
+        fast = []
+        while sim.t < 0.4 * (1 - 1e-12):
+            sim.step()
+            fast.append(sim.bridge.members.size)
+        assert max(fast) > 10 and min(fast) < 300   # the split is in use
+        e = sim.diagnostics["e_tot"]
+        errors.append(np.max(np.abs(e / e[0] - 1)))
+    assert errors[0] < 3e-4
+    assert errors[1] < 0.35 * errors[0]
+
+
 def test_starsmasher_compact_object_limit_equals_tstep():
     """timestep.proximity = "starsmasher": StarSmasher's tstep.f loop for the compact object
     (i = ntot) over all particles j, transcribed: the smallest of our per-particle limits is

@@ -115,16 +115,20 @@ def test_profile_fallback_runs_the_polytrope_and_says_so(tmp_path):
     assert s.with_overrides(["star.n_particles=300"]).notices == s.notices
 
 
-def test_averaged_softening_with_the_split_comes_with_a_notice():
+def test_averaged_softening_with_levels_comes_with_a_notice():
+    """The averaged softening is second order with the split's one level of substeps, not
+    with more (docs/scenes.md): only the second gets a notice."""
     import warnings
 
+    avg = "gravity.point_mass_softening=average"
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        split = Scene.from_toml(SCENES / "thesis.toml", ["gravity.point_mass_softening=average"])
+        levels = Scene.from_toml(SCENES / "thesis.toml", [avg, "timestep.levels=4"])
+        split = Scene.from_toml(SCENES / "thesis.toml", [avg])
         single = Scene.from_toml(SCENES / "thesis_starsmasher.toml")
-    assert len(split.notices) == 1 and "first order" in split.notices[0]
-    assert not any("first order" in n for n in single.notices)
-    assert any("first order" in str(w.message) for w in caught)
+    assert len(levels.notices) == 1 and "timestep.levels" in levels.notices[0]
+    assert not any("timestep.levels" in n for n in split.notices + single.notices)
+    assert any("timestep.levels" in str(w.message) for w in caught)
 
 
 def test_resolved_scene_keeps_a_profile_path_that_works_from_anywhere(tmp_path):
