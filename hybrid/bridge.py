@@ -532,6 +532,7 @@ class Bridge:
         self.hydro.predict_density(gas, nbrs, self._rho_ref[nbrs], self._h_ref[nbrs],
                                    tau - self._t_ref[nbrs] if first > 1 else tau)
         self._evaluate(gas, points, first, sp.acc_lv, sp.du_lv, update=True)
+        self.coupling.density_summed(gas, points, self._at_least[first - 1])
         if len(strides) > 1:
             summed = self._at_least[first - 1]
             self._rho_ref[summed], self._h_ref[summed] = gas.rho[summed], gas.h[summed]

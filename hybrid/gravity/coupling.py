@@ -21,9 +21,11 @@ this is the plain KDK of the full force at the current h: max |dE/E| 1.42e-4 / 3
 1.06e-5 at sph.courant 0.3 / 0.15 / 0.075 on tests/unit/test_point_mass.py's BH-inside case
 (2026-12-22), against 3.6e-4 / 1.1e-4 / 3.3e-5 when the coupling read h drifted by div v on
 the substeps. With the fast/slow split, every particle whose kernel may reach a point mass
-during the step is fast (``must_be_fast``): its grad-h term follows the point mass's
-motion on the substeps (1.9e-4 / 4.8e-5 / 1.2e-5; first order, 2.3e-3 / 1.2e-3 / 5.9e-4,
-while such particles could be slow).
+during the step is fast (``must_be_fast``), so its grad-h term follows the point mass's
+motion on the substeps, and its part of the coupling follows the h its density gives it
+on each substep (``density_summed``): 1.98e-5 / 2.9e-6 / 4.6e-7 (with the step's h
+throughout, 1.9e-4 / 4.8e-5 / 1.2e-5; first order, 2.3e-3 / 1.2e-3 / 5.9e-4, while such
+particles could be slow).
 """
 from __future__ import annotations
 
@@ -110,9 +112,8 @@ class PointMassCoupling(Stage):
         during the step (|x_i - x_k| - |v_i - v_k| dt < 2 h_i): its force and its grad-h
         term in zeta then depend on its distance to the point mass, which changes on the
         substeps' time scale, so its pairs and density must be evaluated there. Left slow,
-        such particles made the split's energy error first order in the step (2.3e-3 /
-        1.2e-3 / 5.9e-4 at sph.courant 0.3 / 0.15 / 0.075 on the BH-inside case of
-        tests/unit/test_point_mass.py; 1.9e-4 / 4.8e-5 / 1.2e-5 with them fast, 2026-12-22)."""
+        such particles made the split's energy error first order in the step (module
+        docstring)."""
         if not self.average:
             return None
         x, v = points.positions(), points.velocities()
@@ -131,6 +132,14 @@ class PointMassCoupling(Stage):
         ones)."""
         if self.average:
             self.h_ref = gas.h.copy()
+
+    def density_summed(self, gas, points, idx) -> None:
+        """On a substep, the Bridge summed the density of the fast particles ``idx`` again:
+        with the averaged softening their part of the coupling follows their new h (their
+        grad-h term, in zeta, is on the substeps too), so compute the coupling again."""
+        if self.average and idx.size:
+            self._h(gas)[idx] = gas.h[idx]
+            self.compute(gas, points)
 
     def kick(self, gas, points, dt: float) -> None:
         """The gas with the point masses' pull, and the point masses (through REBOUND) with

@@ -203,9 +203,11 @@ def test_averaged_softening_conserves_energy_at_second_order():
 
 def test_averaged_softening_with_the_split_is_second_order():
     """The same case with the fast/slow split: the particles whose kernel may reach the BH
-    during the step are fast (PointMassCoupling.must_be_fast), and max |dE/E| is 1.86e-4
-    at sph.courant 0.3 and 4.8e-5 at 0.15 (measured 2026-12-22); 2.3e-3 and 1.15e-3, first
-    order, while they could be slow."""
+    during the step are fast (PointMassCoupling.must_be_fast) and their part of the
+    coupling follows the h they are given on each substep (density_summed): max |dE/E|
+    1.98e-5 at sph.courant 0.3 and 2.9e-6 at 0.15 (measured 2026-12-22); 1.86e-4 and 4.8e-5
+    with the coupling at the step's h throughout, 2.3e-3 and 1.15e-3 (first order) while
+    such particles could be slow."""
     import hybrid
 
     errors = []
@@ -220,7 +222,7 @@ def test_averaged_softening_with_the_split_is_second_order():
         assert max(fast) > 10 and min(fast) < 300   # the split is in use
         e = sim.diagnostics["e_tot"]
         errors.append(np.max(np.abs(e / e[0] - 1)))
-    assert errors[0] < 3e-4
+    assert errors[0] < 4e-5
     assert errors[1] < 0.35 * errors[0]
 
 
