@@ -210,8 +210,9 @@ class GravityParams:
                                    "(each point mass a mass spread over its own softening "
                                    "length) or 'average' (StarSmasher's 1/2 [F(r, eps) + "
                                    "F(r, h_i)] with each gas particle's own h, and its grad-h "
-                                   "term; second order with timestep.subcycle = false only, "
-                                   "docs/scenes.md)", choices=("point_mass", "average"))
+                                   "term; second order with one global step and with the "
+                                   "split's one level of substeps, not with timestep.levels "
+                                   "> 1, docs/scenes.md)", choices=("point_mass", "average"))
 
 
 @dataclass
