@@ -32,6 +32,12 @@ own substep limit (the proximity limits x timestep.substep_factor, and its SPH l
 limiter of Saitoh & Makino (2009, hybrid.sph.limiter) keeps neighbours within two levels.
 L = 1 is the two-level split above, step for step.
 
+A coupling may name particles that must be fast whatever their limits
+(PointMassCoupling.must_be_fast): with StarSmasher's averaged softening, every particle
+whose kernel may reach a point mass during the step, whose force and grad-h term follow the
+point mass's motion (left slow, they made the split first order in the step;
+docs/log/2026-12-22-averaged-softening.md). They go on the finest level.
+
 Keys: the [timestep] section (hybrid.scene.TimestepParams): proximity_factor, subcycle,
 subcycle_fraction, substep_factor, levels; they act on every point mass, the BH and a star's
 core alike. timestep.sph and proximity = "starsmasher" (with cn1-cn7) replace the gas's own
