@@ -5,7 +5,10 @@ its change and its max - min over the stretch (E = e_tot + e_acc_cum - e_fb_cum,
 the steps and the wall time. The run directory itself is not touched.
 
     python benchmarks/accuracy/step_knobs.py RUN_DIR [--t 10]
-        [--case NAME=KEY=VALUE[;KEY=VALUE...] ...]
+        [--case NAME=KEY=VALUE[;KEY=VALUE...] ...] [--keep DIR]
+
+--keep DIR keeps each continued run as DIR/NAME (its diagnostics, to look at where the
+energy moved); without it they are thrown away.
 
 KEY is a field of the [timestep] section (hybrid.scene.TimestepParams), e.g.
 subcycle=false (one global step), substep_factor=0.1. Default cases: the run's own
@@ -43,6 +46,7 @@ def main():
     ap.add_argument("run_dir")
     ap.add_argument("--t", type=float, default=10.0)
     ap.add_argument("--case", action="append", default=None)
+    ap.add_argument("--keep", default=None, help="keep each continued run as KEEP/NAME")
     a = ap.parse_args()
     src = Path(a.run_dir)
     print(f"from {src}, {a.t:g} t_unit (E_unit):")
@@ -67,6 +71,10 @@ def main():
             t = d["t"][m]
             print(f"{name:14s} {np.polyfit(t, e, 1)[0]:+11.2e} {e[-1] - e[0]:+11.2e} "
                   f"{np.ptp(e):10.2e} {sim.state.steps - steps0:7d} {wall:7.0f}", flush=True)
+            if a.keep:
+                dest = Path(a.keep) / name.replace(" ", "_")
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copytree(run, dest)
 
 
 if __name__ == "__main__":
