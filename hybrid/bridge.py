@@ -366,6 +366,11 @@ class Bridge:
                 fast |= must
             level = fast.astype(np.int8)
             if levels > 1:
+                if must is not None:
+                    # on the finest level whatever their own limits: the level count
+                    # must see them there (placed after it, they left coarser levels
+                    # empty: substeps with no work, and the lost update above)
+                    d_own[must] = d_sub
                 n_levels, lv = self._levels(sp.dt_next, d_sub, d_own[fast], levels, n)
                 level[fast] = lv
                 if must is not None:
@@ -448,6 +453,12 @@ class Bridge:
         ``update``: sum the density of every particle of these levels first."""
         big_l = len(self._level)
         sp = self.state
+        # the density of every particle of levels first..L is summed once, before the
+        # first of them with members computes its pairs: on the level ``first`` itself it
+        # was lost whenever that level was empty (its members then took the finer levels'
+        # forces at a stale h; with the averaged softening that made the split's energy
+        # error first order, docs/log/2026-12-22-averaged-softening.md)
+        pending = self._at_least[first - 1] if update else None
         for m in range(first, big_l + 1):
             members = self._level[m - 1]
             acc, du = acc_lv[m - 1], du_lv[m - 1]
@@ -456,7 +467,8 @@ class Bridge:
                 du[:] = 0.0
                 continue
             view = _Level(members, self._at_least[m] if m < big_l else None, sp.r_switch,
-                          self._at_least[first - 1] if (update and m == first) else None)
+                          pending)
+            pending = None
             for stage in self.split_stages:
                 stage.subset(gas, points, view, acc, du, update=view.update is not None)
 

@@ -211,8 +211,7 @@ class GravityParams:
                                    "length) or 'average' (StarSmasher's 1/2 [F(r, eps) + "
                                    "F(r, h_i)] with each gas particle's own h, and its grad-h "
                                    "term; second order with one global step and with the "
-                                   "split's one level of substeps, not with timestep.levels "
-                                   "> 1, docs/scenes.md)", choices=("point_mass", "average"))
+                                   "split, docs/scenes.md)", choices=("point_mass", "average"))
 
 
 @dataclass
@@ -716,7 +715,6 @@ def scene_from_dict(data: dict, overrides: list[str] | None = None, *,
             o.eccentricity = None
     base_dir = base_dir or Path.cwd()
     notices = _profile_fallback(kwargs.get("star"), base_dir)
-    notices += _split_notices(kwargs)
     for line in notices:
         warnings.warn(line, UserWarning, stacklevel=2)
     scene = Scene(**kwargs, base_dir=base_dir, notices=notices)
@@ -742,18 +740,6 @@ def resume_scene(text: str, overrides: list[str], base_dir: Path) -> "Scene":
         # the resolved scene's notices were given when the run started
         warnings.simplefilter("ignore", UserWarning)
         return scene_from_dict(tomllib.loads(text), overrides, base_dir=base_dir)
-
-
-def _split_notices(sections: dict) -> tuple[str, ...]:
-    """The averaged point-mass softening with the split's levels of substeps is not second
-    order in the step (measured; with one level it is: docs/scenes.md): say so."""
-    g, ts = sections.get("gravity"), sections.get("timestep") or TimestepParams()
-    if g is None or g.point_mass_softening != "average" or not ts.subcycle \
-            or ts.levels == 1 or sections.get("bh") is None:
-        return ()
-    return ("gravity.point_mass_softening = 'average' with timestep.levels > 1: the energy "
-            "error falls slower than the step squared (measured, docs/scenes.md); set "
-            "timestep.levels = 1 for second order",)
 
 
 def _profile_fallback(star, base_dir: Path) -> tuple[str, ...]:

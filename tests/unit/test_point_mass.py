@@ -201,20 +201,24 @@ def test_averaged_softening_conserves_energy_at_second_order():
     assert errors[1] < 0.35 * errors[0]   # second order: 1/4; first: 1/2
 
 
-def test_averaged_softening_with_the_split_is_second_order():
+@pytest.mark.parametrize("levels", [1, 4])
+def test_averaged_softening_with_the_split_is_second_order(levels):
     """The same case with the fast/slow split: the particles whose kernel may reach the BH
     during the step are fast (PointMassCoupling.must_be_fast) and their part of the
     coupling follows the h they are given on each substep (density_summed): max |dE/E|
     1.98e-5 at sph.courant 0.3 and 2.9e-6 at 0.15 (measured 2026-12-22); 1.86e-4 and 4.8e-5
     with the coupling at the step's h throughout, 2.3e-3 and 1.15e-3 (first order) while
-    such particles could be slow."""
+    such particles could be slow. With timestep.levels = 4 the same (at 7b7c25a 3.6e-4 and
+    2.0e-4, first order: those particles, put on the finest level after the level count,
+    left the coarser level empty, and the density update of a substep ending it was
+    lost; hybrid.bridge.Bridge._evaluate)."""
     import hybrid
 
     errors = []
     for courant in (0.3, 0.15):
         sim = hybrid.Simulation(_averaged_scene([
             f"sph.courant={courant}", "run.t_end=0.4", "output.diagnostics_dt=0.02",
-            "timestep.subcycle=true"]))
+            "timestep.subcycle=true", f"timestep.levels={levels}"]))
         fast = []
         while sim.t < 0.4 * (1 - 1e-12):
             sim.step()

@@ -115,20 +115,14 @@ def test_profile_fallback_runs_the_polytrope_and_says_so(tmp_path):
     assert s.with_overrides(["star.n_particles=300"]).notices == s.notices
 
 
-def test_averaged_softening_with_levels_comes_with_a_notice():
-    """The averaged softening is second order with the split's one level of substeps, not
-    with more (docs/scenes.md): only the second gets a notice."""
-    import warnings
-
+def test_averaged_softening_comes_without_a_split_notice():
+    """The averaged softening is second order with the split, its levels of substeps
+    included (tests/unit/test_point_mass.py): no scene warns about it."""
     avg = "gravity.point_mass_softening=average"
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        levels = Scene.from_toml(SCENES / "thesis.toml", [avg, "timestep.levels=4"])
-        split = Scene.from_toml(SCENES / "thesis.toml", [avg])
-        single = Scene.from_toml(SCENES / "thesis_starsmasher.toml")
-    assert len(levels.notices) == 1 and "timestep.levels" in levels.notices[0]
-    assert not any("timestep.levels" in n for n in split.notices + single.notices)
-    assert any("timestep.levels" in str(w.message) for w in caught)
+    for s in (Scene.from_toml(SCENES / "thesis.toml", [avg, "timestep.levels=4"]),
+              Scene.from_toml(SCENES / "thesis.toml", [avg]),
+              Scene.from_toml(SCENES / "thesis_starsmasher.toml")):
+        assert not any("point_mass_softening" in n for n in s.notices)
 
 
 def test_resolved_scene_keeps_a_profile_path_that_works_from_anywhere(tmp_path):
