@@ -56,6 +56,7 @@ class PointMasses:
             sim.add(m=masses[i], x=positions[i, 0], y=positions[i, 1], z=positions[i, 2],
                     vx=velocities[i, 0], vy=velocities[i, 1], vz=velocities[i, 2])
         self._sim = sim
+        self._cache = {}
 
     # -- state as arrays -------------------------------------------------------------------
     @property
@@ -79,28 +80,36 @@ class PointMasses:
         """Index of the first point mass of a kind (-1 if none)."""
         return self.kinds.index(kind) if kind in self.kinds else -1
 
+    def _read(self, field: str, shape: tuple) -> np.ndarray:
+        # REBOUND's serialisation costs ~13 us a call (ctypes), and a substep reads the
+        # point masses ~10 times between two changes of them: each field is read once per
+        # state and handed out as a copy (callers may write to it). Every change of the
+        # REBOUND state goes through this class, which forgets what it changes.
+        a = self._cache.get(field)
+        if a is None:
+            a = np.empty(shape)
+            self._sim.serialize_particle_data(**{field: a})
+            self._cache[field] = a
+        return a.copy()
+
     def masses(self) -> np.ndarray:
-        out = np.empty(self.n)
-        self._sim.serialize_particle_data(m=out)
-        return out
+        return self._read("m", (self.n,))
 
     def positions(self) -> np.ndarray:
-        out = np.empty((self.n, 3))
-        self._sim.serialize_particle_data(xyz=out)
-        return out
+        return self._read("xyz", (self.n, 3))
 
     def velocities(self) -> np.ndarray:
-        out = np.empty((self.n, 3))
-        self._sim.serialize_particle_data(vxvyvz=out)
-        return out
+        return self._read("vxvyvz", (self.n, 3))
 
     def set_velocities(self, v: np.ndarray) -> None:
+        self._cache.pop("vxvyvz", None)
         self._sim.set_serialized_particle_data(vxvyvz=np.ascontiguousarray(v, np.float64))
 
     def set_particle(self, k: int, mass: float, position, velocity) -> None:
         """Point mass k's new mass, position and velocity (a sink that swallowed gas,
         hybrid.bh.sink). IAS15's step history only seeds its predictor, so a change
         between steps is as safe as the Bridge's kicks."""
+        self._cache.clear()
         p = self._sim.particles[int(k)]
         p.m = float(mass)
         p.x, p.y, p.z = (float(c) for c in position)
@@ -114,9 +123,12 @@ class PointMasses:
         if sim.N == 1:
             dt = t - sim.t
             x = self.positions() + dt * self.velocities()
+            self._cache.pop("xyz", None)
             sim.set_serialized_particle_data(xyz=np.ascontiguousarray(x))
             sim.t = t
             return
+        self._cache.pop("xyz", None)
+        self._cache.pop("vxvyvz", None)
         sim.integrate(t, exact_finish_time=1)
 
     def kick(self, dv: np.ndarray) -> None:
@@ -147,6 +159,7 @@ class PointMasses:
         sim, kinds, soft = pickle.loads(blob)
         obj = cls.__new__(cls)
         obj._sim, obj.kinds, obj.softenings = sim, list(kinds), np.asarray(soft)
+        obj._cache = {}
         return obj
 
 
