@@ -11,7 +11,10 @@ the BH take the coupling's substeps) for --steps steps and times each part of th
 * accrete: the sink (and the coupling forces again after a swallow);
 * rest: the sort and the bookkeeping.
 
-    python benchmarks/late_step.py RUN_DIR [--steps 20] [--levels L]
+    python benchmarks/late_step.py RUN_DIR [--steps 20] [--levels L] [--set KEY=VALUE ...]
+
+--set changes a field of the [timestep] section for the continuation (e.g.
+substep_factor=0.01); --levels L is --set levels=L.
 
 Nothing is written to RUN_DIR (the continuation writes into a scratch directory). Medians
 over the steps; the substeps per step and the fast particles are the run's own.
@@ -27,21 +30,34 @@ import numba
 import hybrid
 
 
+def _value(old, text):
+    if isinstance(old, bool):
+        return text.strip().lower() == "true"
+    return type(old)(text)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("run_dir")
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--levels", type=int, default=None,
                     help="timestep.levels for the continuation (default: the run's)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a [timestep] field for the continuation (default: the run's)")
     a = ap.parse_args()
     scratch = tempfile.TemporaryDirectory(prefix="late_step_")
     sim = hybrid.Simulation.from_checkpoint(
         a.run_dir, ["run.t_end=1e5", "output.diagnostics_dt=1e4", "output.snapshot_dt=1e4",
                     "output.checkpoint_dt=1e4"], out=scratch.name)
+    sets = dict(s.split("=", 1) for s in a.set)
     if a.levels is not None:
-        # a physics key: a checkpoint may not change it, so the Bridge's copy is replaced
+        sets["levels"] = str(a.levels)
+    if sets:
+        # physics keys: a checkpoint may not change them, so the Bridge's copy is replaced
         # (the split chosen at the first step's end uses it)
-        sim.bridge.p = dataclasses.replace(sim.bridge.p, levels=a.levels)
+        p = sim.bridge.p
+        sim.bridge.p = dataclasses.replace(p, **{k: _value(getattr(p, k), v)
+                                                 for k, v in sets.items()})
     sim.step()   # compiles / loads every kernel
     timings = {}
     inside = [0.0]   # time of the timed calls made within the current one
