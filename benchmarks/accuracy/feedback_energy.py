@@ -4,7 +4,12 @@ e_tot - e_fb_cum with feedback must be no larger than the drift of e_tot without
 (issue 7's acceptance: N = 2000, PK, S, T, t = 50).
 
     python benchmarks/accuracy/feedback_energy.py [--n 2000] [--t-end 50]
-        [--models none,PK,S,T] [--out runs/feedback_energy] [--set key=value ...]
+        [--models none,PK,S,T] [--out runs/feedback_energy] [--scene thesis.toml]
+        [--set key=value ...]
+
+--scene: a scene of data/scenes (thesis.toml, or thesis_sink.toml: the BH a sink, whose
+ledger e_acc_cum of the energy the swallowed gas took is then part of what is conserved,
+e_tot + e_acc_cum - e_fb_cum; "e_tot" below is e_tot + e_acc_cum).
 
 Each member is a normal run directory under --out (a finished member is read, not rerun).
 Drift: max - min over the run of e_tot (- e_fb_cum) over |e_tot(0)| (thesis Fig. 3.1's
@@ -29,6 +34,7 @@ def main():
     ap.add_argument("--models", default="none,PK,S,T")
     ap.add_argument("--alpha-edd", type=float, default=100.0)
     ap.add_argument("--out", default="runs/feedback_energy")
+    ap.add_argument("--scene", default="thesis.toml")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     a = ap.parse_args()
     out = Path(a.out)
@@ -43,15 +49,16 @@ def main():
             read_diagnostics(run / "diagnostics.csv")["t"][-1] >= a.t_end * (1 - 1e-12)
         if not done:
             t0 = time.perf_counter()
-            hybrid.run(SCENES / "thesis.toml", run, overrides=sets, overwrite=True)
+            hybrid.run(SCENES / a.scene, run, overrides=sets, overwrite=True)
             wall = time.perf_counter() - t0
         d = read_diagnostics(run / "diagnostics.csv")
         e0 = abs(d["e_tot"][0])
-        e = d["e_tot"] - d["e_fb_cum"]
-        rows.append((model, np.ptp(d["e_tot"]) / e0, np.ptp(e) / e0,
+        e_cons = d["e_tot"] + d["e_acc_cum"]   # e_acc_cum is 0 without a sink
+        e = e_cons - d["e_fb_cum"]
+        rows.append((model, np.ptp(e_cons) / e0, np.ptp(e) / e0,
                      (e[-1] - e[0]) / e0, d["e_fb_cum"][-1] / e0, int(d["steps"][-1]), wall))
         print(f"{model}: done ({wall:.0f} s)" if not done else f"{model}: read", flush=True)
-    print(f"\nthesis scene, N = {a.n}, alpha_E = {a.alpha_edd:g}, t = 0..{a.t_end:g} "
+    print(f"\n{a.scene}, N = {a.n}, alpha_E = {a.alpha_edd:g}, t = 0..{a.t_end:g} "
           f"(each over |e_tot(0)|):")
     print(f"{'model':9s} {'ptp e_tot':>11s} {'ptp e-e_fb':>11s} {'end e-e_fb':>11s} "
           f"{'e_fb_cum':>10s} {'steps':>7s} {'wall s':>7s}")
