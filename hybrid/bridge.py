@@ -193,6 +193,8 @@ class Bridge:
             limits += (f"; StarSmasher's compact-object limit 1/(v/(cn5 r) + sqrt(a/r)/cn6), "
                        f"r^2 = d^2 + cn7 eps^2, cn5 = {p.cn5:g}, cn6 = {p.cn6:g}, "
                        f"cn7 = {p.cn7:g} (tstep.f)")
+            if p.dynamical_limit:
+                limits += ", and at most cn6 (r^3/GM)^(1/2) (timestep.dynamical_limit)"
         else:
             limits += (f"; point-mass proximity r/v, sqrt(r/a) x {p.proximity_factor:g} "
                        "(StarSmasher dt5, dt6)")
@@ -306,7 +308,8 @@ class Bridge:
         d_own = d.copy() if levels > 1 else None   # each particle's substep limit
         d_sub = float(d.min())
         if coupling is not None and p.proximity == "starsmasher":
-            prox = coupling.starsmasher_timesteps(gas, points, acc, p.cn5, p.cn6, p.cn7)
+            prox = coupling.starsmasher_timesteps(gas, points, acc, p.cn5, p.cn6, p.cn7,
+                                                  dynamical=p.dynamical_limit)
             d_sub = min(d_sub, p.substep_factor * float(prox.min()))
             np.minimum(d, prox, out=d)
         elif coupling is not None:

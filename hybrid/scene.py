@@ -253,6 +253,12 @@ class TimestepParams:
     cn6: float = _p(0.02, "StarSmasher's cn6 (timestep.proximity = 'starsmasher')", lo=0.0,
                     lo_open=True)
     cn7: float = _p(4.0, "StarSmasher's cn7 (timestep.proximity = 'starsmasher')", lo=0.0)
+    dynamical_limit: bool = _p(False, "with timestep.proximity = 'starsmasher', each gas "
+                               "particle's compact-object limit is also at most cn6 (r^3 / G "
+                               "M)^(1/2) (r as there): the well's own time, which tstep.f's "
+                               "sqrt(a / r) misses where pressure holds the gas up in the "
+                               "well (a = the net acceleration; ours, not StarSmasher's; "
+                               "docs/scenes.md)")
     substep_factor: float = _p(0.25, "with timestep.subcycle, the proximity limits of the "
                                "substeps (and of a global step when no split pays) are "
                                "those of the step times this (gas orbiting deep in a point "
@@ -588,6 +594,11 @@ class Scene:
         if acc is not None and acc.sink and acc.accretion_radius(self.bh) <= 0.0:
             raise SceneError("accretion.r_acc", "must be > 0 Rsun (or bh.softening > 0 for "
                              "its default, 2 bh.softening)")
+        ts = self.timestep
+        if ts is not None and ts.dynamical_limit and ts.proximity != "starsmasher":
+            raise SceneError("timestep.dynamical_limit", "acts on StarSmasher's compact-object "
+                             "limit: needs timestep.proximity = 'starsmasher' (the 'hybrid' "
+                             "limits' sqrt(r / a) already takes the point mass's pull alone)")
         if acc is not None and acc.rate == "sink" and not acc.sink:
             raise SceneError("accretion.rate", "'sink' needs accretion.sink = true (the rate "
                              "is the mass the sink swallows)")

@@ -151,11 +151,12 @@ class PointMassCoupling(Stage):
         """The coupling energy E_c = sum_i m_i phi_pm(x_i) of the last compute."""
         return self.energy_c
 
-    def starsmasher_timesteps(self, gas, points, acc, cn5, cn6, cn7) -> np.ndarray:
+    def starsmasher_timesteps(self, gas, points, acc, cn5, cn6, cn7,
+                              dynamical: bool = False) -> np.ndarray:
         """StarSmasher's compact-object limit per gas particle (hybrid.gravity.point_mass.
-        starsmasher_timesteps): ``acc`` the gas's total acceleration; each point mass's is
-        the gas's pull (the last compute) plus the other point masses' (unsoftened, as
-        REBOUND has them)."""
+        starsmasher_timesteps; with ``dynamical`` also <= cn6 (r^3 / G M)^(1/2)): ``acc`` the
+        gas's total acceleration; each point mass's is the gas's pull (the last compute)
+        plus the other point masses' (unsoftened, as REBOUND has them)."""
         x, m = points.positions(), points.masses()
         pm_acc = np.array(self.pm_acc, dtype=np.float64)
         for k in range(len(m)):
@@ -164,7 +165,8 @@ class PointMassCoupling(Stage):
             r[k] = np.inf
             pm_acc[k] += (m[:, None] * d / r[:, None] ** 3).sum(axis=0)
         return starsmasher_timesteps(gas.pos, gas.vel, acc, x, points.velocities(), pm_acc,
-                                     points.softenings, cn5, cn6, cn7)
+                                     points.softenings, cn5, cn6, cn7, pm_mass=m,
+                                     dynamical=dynamical)
 
     def proximity_timesteps(self, gas, points) -> np.ndarray:
         """The proximity limit of each gas particle (before the Courant factor):

@@ -171,7 +171,8 @@ def point_mass_timestep(pos, vel, pm_pos, pm_vel, pm_mass, pm_soft, kid) -> floa
 
 
 @nb.njit(cache=True, parallel=True)
-def _starsmasher_timesteps(pos, vel, acc, pm_pos, pm_vel, pm_acc, pm_soft, cn5, cn6, cn7, out):
+def _starsmasher_timesteps(pos, vel, acc, pm_pos, pm_vel, pm_acc, pm_soft, pm_mass, cn5, cn6,
+                           cn7, dynamical, out):
     npm = pm_pos.shape[0]
     for i in nb.prange(pos.shape[0]):
         best = np.inf
@@ -189,18 +190,31 @@ def _starsmasher_timesteps(pos, vel, acc, pm_pos, pm_vel, pm_acc, pm_soft, cn5, 
             rate = v / (cn5 * r) + math.sqrt(a / r) / cn6 if r > 0.0 else 0.0
             if rate > 0.0:
                 best = min(best, 1.0 / rate)
+            if dynamical and pm_mass[k] > 0.0:
+                best = min(best, cn6 * math.sqrt(r * r * r / pm_mass[k]))
         out[i] = best
 
 
-def starsmasher_timesteps(pos, vel, acc, pm_pos, pm_vel, pm_acc, pm_soft, cn5, cn6, cn7):
+def starsmasher_timesteps(pos, vel, acc, pm_pos, pm_vel, pm_acc, pm_soft, cn5, cn6, cn7,
+                          pm_mass=None, dynamical=False):
     """StarSmasher's step limit of a compact object (tstep.f, dt_co) as a limit per gas
     particle j: 1 / (1/dt5 + 1/dt6), dt5 = cn5 r / v, dt6 = cn6 (r / a)^(1/2), with
     r = (d^2 + cn7 eps_k^2)^(1/2) (eps_k the point mass's softening, StarSmasher's hco),
     v and a the particle's velocity and acceleration relative to the point mass's; the
     smallest over the point masses (inf where v = a = 0). Not multiplied by a Courant
-    factor: cn5 and cn6 are StarSmasher's own."""
+    factor: cn5 and cn6 are StarSmasher's own.
+
+    With ``dynamical`` (timestep.dynamical_limit) each point mass k's limit is also at most
+    cn6 (r^3 / G M_k)^(1/2), the time scale of its well at r whatever the net acceleration
+    (``pm_mass`` then required): tstep.f's dt6 takes a, which is small in gas that pressure
+    holds up in the well, and sees that gas's stiffness no more (an atmosphere bound to the
+    BH: docs/log/2026-12-22-averaged-softening.md). An addition of ours, not tstep.f's."""
     out = np.empty(pos.shape[0])
     f = lambda a: np.ascontiguousarray(a, np.float64)  # noqa: E731
+    if dynamical and pm_mass is None:
+        raise ValueError("starsmasher_timesteps: dynamical needs pm_mass")
+    mass = f(pm_mass) if pm_mass is not None else np.zeros(len(pm_soft))
     _starsmasher_timesteps(f(pos), f(vel), f(acc), f(pm_pos), f(pm_vel), f(pm_acc),
-                           f(pm_soft), float(cn5), float(cn6), float(cn7), out)
+                           f(pm_soft), mass, float(cn5), float(cn6), float(cn7),
+                           bool(dynamical), out)
     return out

@@ -78,6 +78,8 @@ EDGES = [
     ("orbit.toml", ["output.snapshot_dt=1e-300"], "output.snapshot_dt"),
     ("orbit.toml", ["output.diagnostics_dt=1e-12"], "output.diagnostics_dt"),
     ("orbit.toml", ["output.checkpoint_dt=1e-300"], "output.checkpoint_dt"),
+    # a limit on StarSmasher's compact-object limit, asked for with the 'hybrid' limits
+    ("thesis.toml", ["timestep.dynamical_limit=true"], "timestep.dynamical_limit"),
 ]
 
 

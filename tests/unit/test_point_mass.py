@@ -253,3 +253,34 @@ def test_starsmasher_compact_object_limit_equals_tstep():
                                  cn5, cn6, cn7)
     assert ours.min() == pytest.approx(mydt, rel=1e-13)
     assert ours.shape == (n,) and np.all(ours > 0)
+
+
+def test_dynamical_limit_caps_the_compact_object_limit_by_the_wells_time():
+    """timestep.dynamical_limit: each particle's limit is tstep.f's, or cn6 (r^3 / G M)^(1/2)
+    where that is shorter (r^2 = d^2 + cn7 hco^2); gas that pressure holds up in the well
+    (relative acceleration 0: tstep.f's dt6 infinite) gets the well's time."""
+    from hybrid.gravity.point_mass import starsmasher_timesteps
+
+    rng = np.random.default_rng(9)
+    n = 400
+    x, v, a = rng.normal(0, 2, (n, 3)), rng.normal(0, 0.5, (n, 3)), rng.normal(0, 3, (n, 3))
+    a[:50] = 0.0   # held up: no net acceleration relative to the BH (its own is 0 here)
+    xb, vb, ab = np.zeros(3), np.zeros(3), np.zeros(3)
+    cn5, cn6, cn7, hco, m_bh = 0.01, 0.01, 1.0, 1.0, 15.0
+    plain = starsmasher_timesteps(x, v, a, xb[None], vb[None], ab[None], np.array([hco]),
+                                  cn5, cn6, cn7)
+    dyn = starsmasher_timesteps(x, v, a, xb[None], vb[None], ab[None], np.array([hco]),
+                                cn5, cn6, cn7, pm_mass=np.array([m_bh]), dynamical=True)
+    r = np.sqrt((x * x).sum(axis=1) + cn7 * hco**2)
+    well = cn6 * np.sqrt(r**3 / m_bh)
+    np.testing.assert_allclose(dyn, np.minimum(plain, well), rtol=1e-14)
+    # where the net acceleration vanishes only r / v limits tstep.f's step: the well's
+    # time is the shorter by far, and sets the limit
+    vrel = np.sqrt((v[:50] ** 2).sum(axis=1))
+    np.testing.assert_allclose(plain[:50], cn5 * r[:50] / vrel, rtol=1e-14)
+    assert np.all(dyn[:50] < plain[:50])
+    np.testing.assert_allclose(dyn[:50], np.minimum(plain[:50], well[:50]), rtol=1e-14)
+    assert np.any(dyn[50:] == plain[50:])   # where tstep.f's is shorter it stays
+    with pytest.raises(ValueError, match="pm_mass"):
+        starsmasher_timesteps(x, v, a, xb[None], vb[None], ab[None], np.array([hco]),
+                              cn5, cn6, cn7, dynamical=True)

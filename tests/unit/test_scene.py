@@ -125,6 +125,17 @@ def test_averaged_softening_comes_without_a_split_notice():
         assert not any("point_mass_softening" in n for n in s.notices)
 
 
+def test_dynamical_limit_needs_the_starsmasher_proximity_limit():
+    """timestep.dynamical_limit acts on StarSmasher's compact-object limit: with the
+    'hybrid' proximity limits (which take the point mass's pull alone already) it is
+    refused, naming the key, not ignored."""
+    with pytest.raises(SceneError) as err:
+        Scene.from_toml(SCENES / "thesis.toml", ["timestep.dynamical_limit=true"])
+    assert err.value.key == "timestep.dynamical_limit"
+    s = Scene.from_toml(SCENES / "thesis_starsmasher.toml", ["timestep.dynamical_limit=true"])
+    assert s.timestep.dynamical_limit is True
+
+
 def test_resolved_scene_keeps_a_profile_path_that_works_from_anywhere(tmp_path):
     prof = tmp_path / "star" / "p.txt"
     prof.parent.mkdir()

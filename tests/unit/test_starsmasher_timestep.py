@@ -121,13 +121,15 @@ def test_off_switches_a_term_off():
     assert np.all(c <= a) and np.any(c < a)
 
 
-def test_bridge_takes_the_starsmasher_step(scenes_dir):
+@pytest.mark.parametrize("dynamical", [False, True])
+def test_bridge_takes_the_starsmasher_step(scenes_dir, dynamical):
     """thesis_starsmasher.toml (timestep.sph and proximity = "starsmasher", one global
     step): each step is the smallest of the two StarSmasher limits at the state the split
-    saw (the closing force evaluation), as tstep.f's global dt."""
+    saw (the closing force evaluation), as tstep.f's global dt; with
+    timestep.dynamical_limit the compact-object limit is asked for the well's time too."""
     scene = Scene.from_toml(scenes_dir / "thesis_starsmasher.toml").with_overrides(
         ["star.n_particles=300", "star.relax=false", "run.t_end=0.05",
-         "output.diagnostics_dt=0.05"])
+         "output.diagnostics_dt=0.05", f"timestep.dynamical_limit={str(dynamical).lower()}"])
     assert scene.timestep.sph == "starsmasher" and scene.timestep.proximity == "starsmasher"
     sim = Simulation(scene)
     seen = {}
@@ -137,6 +139,7 @@ def test_bridge_takes_the_starsmasher_step(scenes_dir):
 
         def wrapped(*a, **k):
             seen[label] = out = inner(*a, **k)
+            seen[label + " kw"] = k
             return out
         obj.starsmasher_timesteps = wrapped
 
@@ -145,4 +148,6 @@ def test_bridge_takes_the_starsmasher_step(scenes_dir):
     for _ in range(5):
         sim.step()
         assert sim.bridge.state.dt_next == min(seen["sph"].min(), seen["co"].min())
+        assert seen["co kw"].get("dynamical") is dynamical
     assert "StarSmasher's SPH limits" in sim.bridge.describe()
+    assert ("timestep.dynamical_limit" in sim.bridge.describe()) is dynamical
