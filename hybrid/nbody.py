@@ -57,6 +57,7 @@ class PointMasses:
                     vx=velocities[i, 0], vy=velocities[i, 1], vz=velocities[i, 2])
         self._sim = sim
         self._cache = {}
+        self._pending = set()
 
     # -- state as arrays -------------------------------------------------------------------
     @property
@@ -80,35 +81,61 @@ class PointMasses:
         """Index of the first point mass of a kind (-1 if none)."""
         return self.kinds.index(kind) if kind in self.kinds else -1
 
-    def _read(self, field: str, shape: tuple) -> np.ndarray:
-        # REBOUND's serialisation costs ~13 us a call (ctypes), and a substep reads the
-        # point masses ~10 times between two changes of them: each field is read once per
-        # state and handed out as a copy (callers may write to it). Every change of the
-        # REBOUND state goes through this class, which forgets what it changes.
+    # The point masses' positions and velocities are kept here as arrays, the state the
+    # Bridge reads and changes between IAS15 calls, and written to REBOUND only when REBOUND
+    # needs them (before it integrates, or is read or saved whole): REBOUND's serialisation
+    # costs ~13-35 us a call (ctypes), and a coupling substep reads the point masses ~10
+    # times and changes them 3 times (two kicks and the drift), which made the
+    # serialisation ~20% of a late substep of the thesis's method at N = 1000 (2026-12-22).
+    # A lone point mass moves here alone (its straight line), REBOUND only told its time.
+    _FIELDS = {"m": 1, "xyz": 3, "vxvyvz": 3}
+
+    def _read(self, field: str) -> np.ndarray:
+        """The current array of ``field`` (this object's own: not to be written by the
+        caller)."""
         a = self._cache.get(field)
         if a is None:
-            a = np.empty(shape)
+            width = self._FIELDS[field]
+            a = np.empty((self.n,) if width == 1 else (self.n, width))
             self._sim.serialize_particle_data(**{field: a})
             self._cache[field] = a
-        return a.copy()
+        return a
+
+    def _write(self, field: str, a: np.ndarray) -> None:
+        """``field`` is now ``a`` (owned from here on); REBOUND learns it at ``_sync``."""
+        self._cache[field] = a
+        self._pending.add(field)
+
+    def _sync(self) -> None:
+        """Write the fields changed here to REBOUND."""
+        for field in self._pending:
+            self._sim.set_serialized_particle_data(**{field: self._cache[field]})
+        self._pending.clear()
+
+    @property
+    def simulation(self):
+        """The REBOUND simulation, brought up to date (for reading; changes made to it
+        directly are not seen by this object's arrays)."""
+        self._sync()
+        return self._sim
 
     def masses(self) -> np.ndarray:
-        return self._read("m", (self.n,))
+        return self._read("m").copy()
 
     def positions(self) -> np.ndarray:
-        return self._read("xyz", (self.n, 3))
+        return self._read("xyz").copy()
 
     def velocities(self) -> np.ndarray:
-        return self._read("vxvyvz", (self.n, 3))
+        return self._read("vxvyvz").copy()
 
     def set_velocities(self, v: np.ndarray) -> None:
-        self._cache.pop("vxvyvz", None)
-        self._sim.set_serialized_particle_data(vxvyvz=np.ascontiguousarray(v, np.float64))
+        self._write("vxvyvz", np.array(v, dtype=np.float64, order="C").reshape(self.n, 3))
 
     def set_particle(self, k: int, mass: float, position, velocity) -> None:
         """Point mass k's new mass, position and velocity (a sink that swallowed gas,
         hybrid.bh.sink). IAS15's step history only seeds its predictor, so a change
         between steps is as safe as the Bridge's kicks."""
+        self._sync()
         self._cache.clear()
         p = self._sim.particles[int(k)]
         p.m = float(mass)
@@ -122,18 +149,17 @@ class PointMasses:
         sim = self._sim
         if sim.N == 1:
             dt = t - sim.t
-            x = self.positions() + dt * self.velocities()
-            self._cache.pop("xyz", None)
-            sim.set_serialized_particle_data(xyz=np.ascontiguousarray(x))
+            self._write("xyz", self._read("xyz") + dt * self._read("vxvyvz"))
             sim.t = t
             return
+        self._sync()
         self._cache.pop("xyz", None)
         self._cache.pop("vxvyvz", None)
         sim.integrate(t, exact_finish_time=1)
 
     def kick(self, dv: np.ndarray) -> None:
         """Add velocity increments dv, shape (n, 3), to the point masses."""
-        self.set_velocities(self.velocities() + dv)
+        self._write("vxvyvz", self._read("vxvyvz") + dv)
 
     def set_step_hint(self, dt: float) -> None:
         """Set IAS15's next trial step (above the coupling step, so one chunk = one step)."""
@@ -142,7 +168,7 @@ class PointMasses:
     # -- diagnostics -------------------------------------------------------------------------
     def energy(self) -> float:
         """Kinetic plus mutual (unsoftened) potential energy of the point masses."""
-        return float(self._sim.energy())
+        return float(self.simulation.energy())
 
     def kinetic_energy(self) -> float:
         v = self.velocities()
@@ -151,7 +177,7 @@ class PointMasses:
     # -- checkpoints ---------------------------------------------------------------------------
     def to_bytes(self) -> bytes:
         """The complete REBOUND state (including IAS15's internals) for an exact restart."""
-        return pickle.dumps((self._sim, self.kinds, self.softenings))
+        return pickle.dumps((self.simulation, self.kinds, self.softenings))
 
     @classmethod
     def from_bytes(cls, blob: bytes) -> "PointMasses":
@@ -160,6 +186,7 @@ class PointMasses:
         obj = cls.__new__(cls)
         obj._sim, obj.kinds, obj.softenings = sim, list(kinds), np.asarray(soft)
         obj._cache = {}
+        obj._pending = set()
         return obj
 
 
