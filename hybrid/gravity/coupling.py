@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from hybrid.gravity.point_mass import (point_mass_forces, point_mass_timesteps,
-                                       starsmasher_timesteps)
+                                       rebase_point_mass_forces, starsmasher_timesteps)
 from hybrid.stage import Stage
 
 __all__ = ["PointMassCoupling"]
@@ -138,8 +138,16 @@ class PointMassCoupling(Stage):
         with the averaged softening their part of the coupling follows their new h (their
         grad-h term, in zeta, is on the substeps too), so compute the coupling again."""
         if self.average and idx.size:
-            self._h(gas)[idx] = gas.h[idx]
-            self.compute(gas, points)
+            # only their terms change (the positions are those of the substep's compute):
+            # O(len(idx)) instead of the whole sum again (the same to round-off)
+            h_ref = self._h(gas)
+            h_old = h_ref[idx]
+            h_ref[idx] = gas.h[idx]
+            pm_acc = np.array(self.pm_acc, dtype=np.float64)
+            self.energy_c += rebase_point_mass_forces(
+                gas.pos, gas.mass, h_old, gas.h, idx, points.positions(), points.masses(),
+                points.softenings, self.kid, self.acc, self.pot, pm_acc)
+            self.pm_acc = pm_acc
 
     def kick(self, gas, points, dt: float) -> None:
         """The gas with the point masses' pull, and the point masses (through REBOUND) with

@@ -37,7 +37,7 @@ import numpy as np
 from hybrid.kernels import force_factor, potential_factor
 from hybrid.parallel import POINT_MASS_CHUNK, add_item_sums
 
-__all__ = ["point_mass_forces", "pair_factors", "point_mass_timestep", "point_mass_timesteps",
+__all__ = ["point_mass_forces", "rebase_point_mass_forces", "pair_factors", "point_mass_timestep", "point_mass_timesteps",
            "starsmasher_timesteps"]
 
 
@@ -124,6 +124,53 @@ def point_mass_forces(pos, mass, pm_pos, pm_mass, pm_soft, kid, acc, h=None):
     pm_acc = np.empty((pm_pos.shape[0], 3))
     add_item_sums(part_acc, pm_acc)
     return pm_acc, pot, float(np.sum(part_e))
+
+
+@nb.njit(cache=True)
+def _rebased(pos, mass, h_old, h_new, idx, pm_pos, pm_mass, pm_soft, kid, acc, pot, pm_acc):
+    """The averaged coupling of the particles idx moved from h_old to h_new (the same
+    positions): acc[i], pot[i] are overwritten with the new terms, pm_acc gets the
+    difference of their pulls; returns the difference of their energy. Serial: the few
+    particles whose density a substep summed again."""
+    d_e = 0.0
+    npm = pm_pos.shape[0]
+    for q in range(idx.shape[0]):
+        i = idx[q]
+        ax = ay = az = 0.0
+        phi = phi_old = 0.0
+        for k in range(npm):
+            dx, dy, dz, r = _separation(pos, i, pm_pos, k)
+            f, p = pair_factors(r, pm_soft[k], h_new[i], True, kid)
+            f0, p0 = pair_factors(r, pm_soft[k], h_old[q], True, kid)
+            ax -= pm_mass[k] * f * dx
+            ay -= pm_mass[k] * f * dy
+            az -= pm_mass[k] * f * dz
+            phi -= pm_mass[k] * p
+            phi_old -= pm_mass[k] * p0
+            pm_acc[k, 0] += mass[i] * (f - f0) * dx
+            pm_acc[k, 1] += mass[i] * (f - f0) * dy
+            pm_acc[k, 2] += mass[i] * (f - f0) * dz
+        acc[i, 0] = ax
+        acc[i, 1] = ay
+        acc[i, 2] = az
+        pot[i] = phi
+        d_e += mass[i] * (phi - phi_old)
+    return d_e
+
+
+def rebase_point_mass_forces(pos, mass, h_old, h_new, idx, pm_pos, pm_mass, pm_soft, kid,
+                             acc, pot, pm_acc):
+    """The averaged coupling (``point_mass_forces`` with ``h``) of the gas particles ``idx``
+    brought from their smoothing lengths ``h_old`` (one per entry of idx) to ``h_new`` (N,)
+    at the same positions, in place: their rows of ``acc`` (which must hold the point
+    masses' pull alone) and ``pot``, and the gas's pull ``pm_acc`` on the point masses;
+    returns the change of the coupling energy. The whole sum again gives the same to
+    round-off, at O(N) instead of O(len(idx))."""
+    return _rebased(pos, mass, np.ascontiguousarray(h_old, np.float64), h_new,
+                    np.ascontiguousarray(idx, np.int64),
+                    np.ascontiguousarray(pm_pos, np.float64),
+                    np.ascontiguousarray(pm_mass, np.float64),
+                    np.ascontiguousarray(pm_soft, np.float64), int(kid), acc, pot, pm_acc)
 
 
 @nb.njit(cache=True, parallel=True)

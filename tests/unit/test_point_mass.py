@@ -129,6 +129,42 @@ def test_averaged_softening_equals_starsmasher_cpu_grav():
     assert np.all(np.abs(total) < 1e-13 * np.sum(mass * np.linalg.norm(acc, axis=1)))
 
 
+def test_rebasing_a_few_particles_h_equals_the_whole_sum_again():
+    """rebase_point_mass_forces (the coupling's density_summed on a substep): the averaged
+    coupling of a few particles moved to a new h, the rest untouched, equals the whole sum
+    at the new h: their rows to the bit, the point masses' pull and the energy to
+    round-off."""
+    from hybrid.gravity.point_mass import rebase_point_mass_forces
+
+    rng = np.random.default_rng(11)
+    n = 1500
+    pos = rng.normal(0.0, 1.5, (n, 3))
+    h = rng.uniform(0.02, 2.0, n)
+    mass = rng.uniform(1e-4, 1e-3, n)
+    pm_pos = np.array([[0.0, 0.0, 0.0], [3.0, 0.5, -0.2]])
+    pm_mass, pm_soft = np.array([15.0, 2.0]), np.array([1.0, 0.3])
+    kid = KERNEL_IDS["cubic_spline"]
+    acc = np.zeros_like(pos)
+    pm_acc, pot, energy = point_mass_forces(pos, mass, pm_pos, pm_mass, pm_soft, kid, acc, h=h)
+    idx = rng.choice(n, 40, replace=False)
+    h_new = h.copy()
+    h_new[idx] *= rng.uniform(0.7, 1.4, idx.size)
+    energy += rebase_point_mass_forces(pos, mass, h[idx], h_new, idx, pm_pos, pm_mass,
+                                       pm_soft, kid, acc, pot, pm_acc)
+    acc_ref = np.zeros_like(pos)
+    pm_ref, pot_ref, e_ref = point_mass_forces(pos, mass, pm_pos, pm_mass, pm_soft, kid,
+                                               acc_ref, h=h_new)
+    np.testing.assert_array_equal(acc, acc_ref)
+    np.testing.assert_array_equal(pot, pot_ref)
+    scale = np.abs(mass[:, None] * acc_ref).sum(axis=0).max()
+    np.testing.assert_allclose(pm_acc * pm_mass[:, None], pm_ref * pm_mass[:, None],
+                               rtol=0, atol=1e-14 * scale)
+    assert energy == pytest.approx(e_ref, rel=1e-14)
+    assert not np.allclose(pm_ref, point_mass_forces(pos, mass, pm_pos, pm_mass, pm_soft,
+                                                     kid, np.zeros_like(pos), h=h)[0],
+                           rtol=1e-9, atol=0)   # the change is seen
+
+
 def _averaged_scene(extra=()):
     import hybrid
     from pathlib import Path
