@@ -60,6 +60,7 @@ def _near(pos, mass, h, kid, members, r_in, perm, start, end, left, right, lo, h
     no_radii = np.zeros(1)
     for t in nb.prange(n_items):
         acc = acc_p[t]
+        acc[:] = 0.0
         stack = np.empty(_STACK, np.int64)
         cand = np.empty(64, np.int64)
         lo_q, hi_q = item_range(t, nm, n_items)
@@ -121,7 +122,7 @@ def subset_near_gravity(tree, members, r_in, pos, mass, h, kid: int, acc,
         # is not a member here, so no one sums it
         radius[exclude] = np.inf
     n_items = max(1, min(SUBSET_ITEMS, members.size))
-    acc_p = np.zeros((n_items, n, 3))
+    acc_p = np.empty((n_items, n, 3))   # (zeroed by their items)
     _near(pos, mass, h, int(kid), members, radius, tree.perm, tree.start, tree.end,
           tree.left, tree.right, tree.lo, tree.hi, np.zeros(3), acc_p)
     if G != 1.0:

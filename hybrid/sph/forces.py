@@ -47,6 +47,7 @@ from hybrid.tree.neighbours import (CHUNK_LEAVES, gather, leaf_nodes, periodic_d
 __all__ = ["hydro_forces", "hydro_subset_forces", "list_work_arrays", "VISCOSITY_IDS"]
 
 VISCOSITY_IDS = {"standard": 0, "signal": 1, "starsmasher": 2}
+_NONE = np.empty(0, np.int64)
 
 
 @nb.njit(cache=True, parallel=True)
@@ -310,6 +311,9 @@ def _subset_forces(m_leaves, m_start, m_sorted, in_set, pos, vel, mass, h, rho, 
         cand = np.empty(256, np.int64)
         stack = np.empty(128, np.int64)
         acc, du, vsig = acc_p[t], du_p[t], vsig_p[t]
+        acc[:] = 0.0
+        du[:] = 0.0
+        vsig[:] = 0.0
         lo_l, hi_l = item_range(t, nml, n_items)
         for li in range(lo_l, hi_l):
             reach = 0.0
@@ -342,12 +346,55 @@ def _h_sorted_perm(perm, start, end, leaves, h):
 
 
 @nb.njit(cache=True)
-def _leaf_of(perm, start, end, leaves, n):
-    out = np.empty(n, np.int64)
+def _by_leaf(members, exclude, perm, start, end, leaves, n):
+    """The members grouped by leaf, leaves in tree order, each leaf's members in tree
+    order: (leaf of each group, group starts (+ the end), members in that order), and the
+    set marks (1 member, 2 excluded, 0 neither). One pass over the leaves with the marks
+    (a member's leaf is found through the tree's order, not sorted for)."""
+    in_set = np.zeros(n, np.int8)
+    for q in range(members.shape[0]):
+        in_set[members[q]] = 1
+    for q in range(exclude.shape[0]):
+        in_set[exclude[q]] = 2
+    m_leaves = np.empty(members.shape[0], np.int64)
+    m_start = np.empty(members.shape[0] + 1, np.int64)
+    m_sorted = np.empty(members.shape[0], np.int64)
+    g = 0
+    c = 0
     for leaf in leaves:
+        first = c
         for k in range(start[leaf], end[leaf]):
-            out[perm[k]] = leaf
-    return out
+            i = perm[k]
+            if in_set[i] == 1:
+                m_sorted[c] = i
+                c += 1
+        if c > first:
+            m_leaves[g] = leaf
+            m_start[g] = first
+            g += 1
+    m_start[g] = c
+    return m_leaves[:g], m_start[:g + 1], m_sorted[:c], in_set
+
+
+@nb.njit(cache=True, parallel=True)
+def _reduce_items(acc_p, du_p, vsig_p, acc, du, vsig):
+    """acc, du = the items' partial sums added in item order; vsig = their maximum (one
+    pass for the three)."""
+    n_items = acc_p.shape[0]
+    for i in nb.prange(du.shape[0]):
+        ax, ay, az = acc_p[0, i, 0], acc_p[0, i, 1], acc_p[0, i, 2]
+        d, v = du_p[0, i], vsig_p[0, i]
+        for t in range(1, n_items):
+            ax += acc_p[t, i, 0]
+            ay += acc_p[t, i, 1]
+            az += acc_p[t, i, 2]
+            d += du_p[t, i]
+            v = max(v, vsig_p[t, i])
+        acc[i, 0] = ax
+        acc[i, 1] = ay
+        acc[i, 2] = az
+        du[i] = d
+        vsig[i] = v
 
 
 def hydro_forces(tree, pos, vel, mass, h, rho, omega, pressure, cs, divv, curlv, box, kid,
@@ -417,28 +464,25 @@ def hydro_subset_forces(tree, members, pos, vel, mass, h, rho, omega, pressure, 
     substeps (hybrid.driver)."""
     n = h.shape[0]
     members = np.ascontiguousarray(members, np.int64)
-    in_set = np.zeros(n, np.int8)
-    in_set[members] = 1
-    if exclude is not None:
-        in_set[exclude] = 2
+    # members grouped by leaf, leaves and each leaf's members in tree order (one numba
+    # pass: the argsort and np.unique it replaced were ~15% of a late substep of the
+    # thesis's method at N = 1000, 2026-12-22)
+    m_leaves, m_start, m_sorted, in_set = _by_leaf(
+        members, _NONE if exclude is None else np.ascontiguousarray(exclude, np.int64),
+        tree.perm, tree.start, tree.end, tree.leaves, n)
     rmax = node_hmax(tree.perm, tree.start, tree.end, tree.left, tree.right, 2.0 * h)
     use_zeta = zeta is not None
     pr, fbal, zt, inv_h = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     _particle_terms(h, rho, omega, pressure, cs, divv, curlv, zeta if use_zeta else rho,
                     use_zeta, bool(balsara), pr, fbal, zt, inv_h,
                     1e-5 if visc == 2 else 1e-4)
-    leaf_of = _leaf_of(tree.perm, tree.start, tree.end, tree.leaves, n)
-    # members grouped by leaf, leaves in tree order
-    order = np.argsort(leaf_of[members], kind="stable")
-    m_sorted = members[order]
-    m_leaves, first = np.unique(leaf_of[m_sorted], return_index=True)
-    m_start = np.append(first, m_sorted.shape[0]).astype(np.int64)
     n_items = max(1, min(SUBSET_ITEMS, m_leaves.shape[0]))
-    acc_p, du_p, vsig_p = np.zeros((n_items, n, 3)), np.zeros((n_items, n)), np.zeros((n_items, n))
-    _subset_forces(m_leaves.astype(np.int64), m_start, m_sorted, in_set, pos, vel, mass, h,
+    # (zeroed by their items)
+    acc_p, du_p, vsig_p = np.empty((n_items, n, 3)), np.empty((n_items, n)), np.empty((n_items, n))
+    _subset_forces(m_leaves, m_start, m_sorted, in_set, pos, vel, mass, h,
                    rho, pr, fbal, zt, inv_h, cs, use_zeta, rmax,
                    _h_sorted_perm(tree.perm, tree.start, tree.end, tree.leaves, h), tree.start,
                    tree.end, tree.left, tree.right, tree.lo, tree.hi,
                    np.asarray(box, np.float64), kid, float(alpha), float(beta),
                    bool(balsara), int(visc), acc_p, du_p, vsig_p)
-    _reduce(acc_p, du_p, vsig_p, acc, du, vsig)
+    _reduce_items(acc_p, du_p, vsig_p, acc, du, vsig)
