@@ -66,6 +66,8 @@ _TOL = 1e-6
 # cubic spline at 58 neighbours (benchmarks/coupled_step.py, sph_throughput.py, at 4ec3ae2,
 # interleaved medians).
 _MARGIN = 1.05
+# the pass's lists when it keeps none (never written then)
+_NO_ROWS, _NO_COUNT = np.zeros((1, 1), np.int32), np.zeros(1, np.int32)
 
 
 @nb.njit(cache=True, inline="always")
@@ -151,17 +153,31 @@ def _solve_h(h0, mi, rb, mb, m, c, hmax, kid, tol, limited, d, inv_a):
     return hi, False, -1.0, 0.0
 
 
+@nb.njit(cache=True)
+def _pending_leaves(leaves, perm, start, end, pending):
+    """The leaves (of ``leaves``, in their order) that hold a pending particle."""
+    out = np.empty(leaves.shape[0], leaves.dtype)
+    n = 0
+    for leaf in leaves:
+        for k in range(start[leaf], end[leaf]):
+            if pending[perm[k]]:
+                out[n] = leaf
+                n += 1
+                break
+    return out[:n]
+
+
 @nb.njit(cache=True, parallel=True)
 def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, left, right,
                   lo, hi, box, kid, n_ngb, hfloor, hceiling, limited, rho, omega, divv,
-                  curlv, want_zeta, zeta, tol, want_lists, rows, count):
+                  curlv, want_zeta, zeta, tol, want_lists, rows, count, chunk):
     """One round over the leaves holding pending particles: solve h_i with the neighbours
     within search[i]; pending[i] stays True when the solution needs a longer reach. With
     want_lists, a particle that finishes writes its neighbours j != i with r_ij < 2 h_i (in
     the gather's order) to rows[i, :count[i]] (count[i] is the true number even when the
     row is too short to hold them; the caller checks)."""
     nl = leaves.shape[0]
-    n_chunks = (nl + CHUNK_LEAVES - 1) // CHUNK_LEAVES
+    n_chunks = (nl + chunk - 1) // chunk
     c = n_ngb * 3.0 / (4.0 * math.pi * 8.0)
     inv_a = 1.0 / (hceiling - hfloor) if limited and hceiling < np.inf else 0.0
     dummy = np.zeros(1)
@@ -175,7 +191,7 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
         bsh = np.empty((3, 512))
         bidx = np.empty(512, np.int64)
         d2 = np.empty(512)
-        for li in range(ch * CHUNK_LEAVES, min(nl, (ch + 1) * CHUNK_LEAVES)):
+        for li in range(ch * chunk, min(nl, (ch + 1) * chunk)):
             leaf = leaves[li]
             reach = 0.0
             for k in range(start[leaf], end[leaf]):
@@ -413,19 +429,32 @@ def compute_density(pos, mass, h, *, kid, n_ngb, hfloor=0.0, hceiling=math.inf, 
         rho, omega, divv, curlv = out
     pending = np.ones(n, np.bool_) if active is None else np.array(active, np.bool_)
     h_cap = hceiling if math.isfinite(hceiling) else np.inf
-    search = np.minimum(2.0 * h * _MARGIN, 2.0 * h_cap * (1 + 1e-9))
+    # (in place: the Bridge's substeps call this for a few particles, where numpy's
+    # temporaries were a third of the call)
+    search = 2.0 * h
+    search *= _MARGIN
+    if math.isfinite(h_cap):
+        np.minimum(search, 2.0 * h_cap * (1 + 1e-9), out=search)
     leaves = leaf_nodes(tree)
     if lists is not None and active is not None:
         raise ValueError("compute_density: neighbour lists need a pass over all particles")
-    rows, count = lists if lists is not None else (np.zeros((1, 1), np.int32),
-                                                   np.zeros(1, np.int32))
-    for _ in range(max_rounds):
+    rows, count = lists if lists is not None else (_NO_ROWS, _NO_COUNT)
+    chunk = CHUNK_LEAVES
+    for round_ in range(max_rounds):
+        if active is not None or round_ > 0:
+            # only the leaves with work: a pass over a few particles (the Bridge's
+            # substeps, a round redoing the few that outgrew their reach) then costs
+            # nothing per idle leaf (each chunk of leaves allocates its buffers), in
+            # chunks small enough to share among the threads (each particle writes only
+            # its own entries: the chunks do not change the result)
+            leaves = _pending_leaves(leaves, tree.perm, tree.start, tree.end, pending)
+            chunk = max(1, min(CHUNK_LEAVES, -(-leaves.shape[0] // (4 * nb.get_num_threads()))))
         _density_pass(pos, vel, mass, h, search, pending, leaves, tree.perm, tree.start,
                       tree.end, tree.left, tree.right, tree.lo, tree.hi, box, kid,
                       float(n_ngb), float(hfloor), float(h_cap), limited, rho, omega, divv,
                       curlv,
                       zeta is not None, zeta if zeta is not None else rho, float(tol),
-                      lists is not None, rows, count)
+                      lists is not None, rows, count, chunk)
         if not pending.any():
             return rho, omega, divv, curlv, tree
         # grow the reach only where needed; finished particles are not revisited
