@@ -50,6 +50,7 @@ import math
 from dataclasses import dataclass
 from typing import Optional
 
+import numba as nb
 import numpy as np
 
 from hybrid.sph.limiter import neighbour_limit
@@ -72,6 +73,32 @@ LEVEL_CALL_COST = 0.01
 # Saitoh & Makino (2009): with timestep.levels > 1 no particle's limit exceeds this times the
 # shortest of its neighbours' (hybrid.sph.limiter)
 LIMITER = 4.0
+
+
+# The substeps' updates of the whole gas in one pass each, without numpy's temporaries
+# (a late substep of the thesis's method at N = 1000 took ~25 us in them, 2026-12-22);
+# each element is computed in numpy's order, so the results are those of the numpy
+# expressions they replace to the bit.
+@nb.njit(cache=True)
+def _kick(vel, u, acc, du, dt):
+    """vel += dt acc, u += dt du."""
+    for i in range(u.shape[0]):
+        vel[i, 0] += dt * acc[i, 0]
+        vel[i, 1] += dt * acc[i, 1]
+        vel[i, 2] += dt * acc[i, 2]
+        u[i] += dt * du[i]
+
+
+@nb.njit(cache=True)
+def _predict(vel, u, acc_c, acc_f, acc_s, du_f, du_s, half_h, lag):
+    """vel += half_h (acc_c + acc_f) + lag acc_s, u += half_h du_f + lag du_s, u >= 0
+    (a NaN stays one)."""
+    for i in range(u.shape[0]):
+        for d in range(3):
+            vel[i, d] += half_h * (acc_c[i, d] + acc_f[i, d]) + lag * acc_s[i, d]
+        u[i] += half_h * du_f[i] + lag * du_s[i]
+        if u[i] < 0.0:
+            u[i] = 0.0
 
 
 @dataclass
@@ -515,9 +542,7 @@ class Bridge:
             sp = self.state
             for m, stride in enumerate(self._strides):
                 if k % stride == 0 and self._level[m].size:
-                    dt = 0.5 * h * stride
-                    gas.vel += dt * sp.acc_lv[m]
-                    gas.u += dt * sp.du_lv[m]
+                    _kick(gas.vel, gas.u, sp.acc_lv[m], sp.du_lv[m], 0.5 * h * stride)
 
     def substep(self, gas, points, k: int, tau: float, half: float, h: float) -> None:
         """The pair forces of the levels whose substeps end at the end of finest substep
@@ -538,8 +563,8 @@ class Bridge:
         v_k, u_k = gas.vel.copy(), gas.u.copy()
         lag = tau - half
         if len(strides) == 1:
-            gas.vel += 0.5 * h * (self.coupling.acc + sp.acc_lv[0]) + lag * gas.acc
-            gas.u += 0.5 * h * sp.du_lv[0] + lag * gas.du
+            _predict(gas.vel, gas.u, self.coupling.acc, sp.acc_lv[0], gas.acc, sp.du_lv[0],
+                     gas.du, 0.5 * h, lag)
         else:
             gas.vel += 0.5 * h * self.coupling.acc + lag * gas.acc
             gas.u += lag * gas.du
@@ -548,7 +573,7 @@ class Bridge:
                 c = h * (k - ((k - 1) // s) * s - 0.5 * s)
                 gas.vel += c * sp.acc_lv[m]
                 gas.u += c * sp.du_lv[m]
-        np.maximum(gas.u, 0.0, out=gas.u)
+            np.maximum(gas.u, 0.0, out=gas.u)
         nbrs = self._nbrs[first - 1]
         self.hydro.predict_density(gas, nbrs, self._rho_ref[nbrs], self._h_ref[nbrs],
                                    tau - self._t_ref[nbrs] if first > 1 else tau)
