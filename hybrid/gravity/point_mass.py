@@ -37,8 +37,8 @@ import numpy as np
 from hybrid.kernels import force_factor, potential_factor
 from hybrid.parallel import POINT_MASS_CHUNK, add_item_sums
 
-__all__ = ["point_mass_forces", "rebase_point_mass_forces", "pair_factors", "point_mass_timestep", "point_mass_timesteps",
-           "starsmasher_timesteps"]
+__all__ = ["point_mass_forces", "rebase_point_mass_forces", "pair_factors", "point_mass_timestep",
+           "point_mass_timesteps", "starsmasher_timesteps"]
 
 
 @nb.njit(cache=True, inline="always")
