@@ -38,6 +38,7 @@ import numpy as np
 
 __all__ = ["KERNEL_IDS", "MIN_NEIGHBOURS", "kernel_w", "kernel_dwdr", "kernel_w_dwdr_dwdh", "w_unit",
            "dw_unit", "kernel_w_np", "force_factor", "potential_factor", "dphi_dh",
+           "dphi_dh_unit",
            "pair_force_factor", "pair_potential_factor", "softened_factors"]
 
 KERNEL_IDS = {"wendland_c4": 0, "cubic_spline": 1}
@@ -182,6 +183,29 @@ def dphi_dh(r: float, h: float, kid: int) -> float:
     s = r / big_h
     fs = _f(s, kid) / s if s > 0.0 else 0.0
     return 2.0 / (big_h * big_h) * (_g(s, kid) - fs)
+
+
+@nb.njit(cache=True, inline="always")
+def dphi_dh_unit(s: float, kid: int) -> float:
+    """u(s) = g(s) - f(s) / s, so that dphi_dh(r, h) = (2 / H^2) u(r / H): branch-free
+    polynomials for the density pass's grad-h sum over neighbours (Price & Monaghan 2007
+    eqs. 26-27). The 1 / (15 s) terms of the cubic spline's outer g and f / s cancel, so no
+    division is left; u(1) = 0 for both kernels (phi is Newtonian, independent of h, outside
+    the kernel), and s is clipped there. Equal to dphi_dh to round-off
+    (tests/unit/test_kernels.py)."""
+    if kid == 0:  # Wendland C4: g - s^2 (f / s^3), the brackets of _g and _f combined
+        t = min(s, 1.0)
+        t2 = t * t
+        return (55.0 / 16.0 + t2 * (-495.0 / 16.0 + t2 * (1155.0 / 8.0 + t2 * (
+            -5775.0 / 8.0 + t * (1320.0 + t * (-17325.0 / 16.0 + t * (
+                440.0 - t * 1155.0 / 16.0)))))))
+    a = min(s, 0.5)   # the inner piece at min(s, 1/2), the outer at s clipped to [1/2, 1]
+    a2 = a * a
+    b = min(max(s, 0.5), 1.0)
+    b2 = b * b
+    u_in = 14.0 / 5.0 + a2 * (-16.0 + a2 * (48.0 - 192.0 / 5.0 * a))
+    u_out = 16.0 / 5.0 + b2 * (-32.0 + b * (64.0 + b * (-48.0 + 64.0 / 5.0 * b)))
+    return u_in if s < 0.5 else u_out
 
 
 @nb.njit(cache=True, inline="always")

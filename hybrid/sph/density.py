@@ -32,7 +32,7 @@ import math
 import numba as nb
 import numpy as np
 
-from hybrid.kernels import dphi_dh, dw_unit, w_unit
+from hybrid.kernels import dphi_dh, dphi_dh_unit, dw_unit, w_unit
 from hybrid.tree.kdtree import build_tree
 from hybrid.tree.neighbours import (CHUNK_LEAVES, gather, leaf_nodes, periodic_delta,
                                     stage_candidates, stage_capacity, staged_dist2)
@@ -121,11 +121,7 @@ def _solve_h(h0, mi, rb, mb, m, c, hmax, kid, tol, limited, d, inv_a):
         # rho = H^-3 sum m w(s), d rho/dh = -(3 rho + H^-3 sum m s w'(s)) / h, s = r / H,
         # H = 2h (the kernels' dW/dh identity); one multiply per entry, no divisions
         inv_big_h = 0.5 / hi
-        sw, ssdw = 0.0, 0.0
-        for q in range(m):
-            sq = rb[q] * inv_big_h
-            sw += mb[q] * w_unit(sq, kid)   # 0 beyond the support: no branch
-            ssdw += mb[q] * sq * dw_unit(sq, kid)
+        sw, ssdw = _h_sums(m, rb, mb, inv_big_h, kid)
         inv_h3 = inv_big_h * inv_big_h * inv_big_h
         r_s = sw * inv_h3
         d_s = -(3.0 * r_s + ssdw * inv_h3) / hi
@@ -153,6 +149,57 @@ def _solve_h(h0, mi, rb, mb, m, c, hmax, kid, tol, limited, d, inv_a):
     return hi, False, -1.0, 0.0
 
 
+# The neighbour sums (h's Newton iteration, div v, curl v, zeta) over contiguous arrays,
+# with reassociation (and fused multiply-adds) allowed so that LLVM vectorises the
+# reductions, and numpy's error model (no ZeroDivisionError check: an early exit that
+# blocks vectorisation; the callers pass r > 0 only). Not the other fast-math flags:
+# "no NaNs" would let max(1 - s, 0) in the kernels turn a NaN into 0 and hide a broken
+# state from the driver's finite check. Round-off differs from a sequential sum, the same
+# at any thread count (each particle's sums are its own).
+_SUM_MATH = {"reassoc", "contract"}
+
+
+@nb.njit(cache=True, fastmath=_SUM_MATH, error_model="numpy")
+def _velocity_sums(n, rb, mb, ex, ux, inv_big_h, kid):
+    """(sum_j m_j w'(s)/r (v_ij . r_ij), the curl's three sums) over the n neighbours
+    (times 1/H^4 by the caller: dW/dr = w'(s) / H^4, s = r / H; Monaghan 1992 eq. 4.3);
+    the sign: div v = -sum m_j (v_ij . grad W_ij) / rho."""
+    dv = 0.0
+    cx = cy = cz = 0.0
+    for q in range(n):
+        r = rb[q]
+        f = mb[q] * dw_unit(r * inv_big_h, kid) / r
+        dx, dy, dz = ex[0, q], ex[1, q], ex[2, q]
+        vx, vy, vz = ux[0, q], ux[1, q], ux[2, q]
+        dv -= f * (vx * dx + vy * dy + vz * dz)
+        cx += f * (vy * dz - vz * dy)
+        cy += f * (vz * dx - vx * dz)
+        cz += f * (vx * dy - vy * dx)
+    return dv, cx, cy, cz
+
+
+@nb.njit(cache=True, fastmath=_SUM_MATH, error_model="numpy")
+def _h_sums(m, rb, mb, inv_big_h, kid):
+    """(sum_j m_j w(s_j), sum_j m_j s_j w'(s_j)), s_j = r_j / H, over the m candidates (w is
+    0 beyond the support: no branch): rho(h) and its h-derivative in _solve_h."""
+    sw, ssdw = 0.0, 0.0
+    for q in range(m):
+        sq = rb[q] * inv_big_h
+        sw += mb[q] * w_unit(sq, kid)
+        ssdw += mb[q] * sq * dw_unit(sq, kid)
+    return sw, ssdw
+
+
+@nb.njit(cache=True, fastmath=_SUM_MATH, error_model="numpy")
+def _zeta_sum(n, rb, mb, inv_big_h, kid):
+    """sum_j m_j dphi(r_ij, h)/dh over the n neighbours, without the factor 2 / H^2
+    (hybrid.kernels.dphi_dh_unit)."""
+    zs = 0.0
+    for q in range(n):
+        zs += mb[q] * dphi_dh_unit(rb[q] * inv_big_h, kid)
+    return zs
+
+
 @nb.njit(cache=True)
 def _pending_leaves(leaves, perm, start, end, pending):
     """The leaves (of ``leaves``, in their order) that hold a pending particle."""
@@ -170,9 +217,12 @@ def _pending_leaves(leaves, perm, start, end, pending):
 @nb.njit(cache=True, parallel=True)
 def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, left, right,
                   lo, hi, box, kid, n_ngb, hfloor, hceiling, limited, rho, omega, divv,
-                  curlv, want_zeta, zeta, tol, want_lists, rows, count, chunk):
+                  curlv, want_zeta, zeta, tol, want_lists, rows, count, chunk, ordered, spos,
+                  smass, svel):
     """One round over the leaves holding pending particles: solve h_i with the neighbours
-    within search[i]; pending[i] stays True when the solution needs a longer reach. With
+    within search[i]; pending[i] stays True when the solution needs a longer reach. The
+    neighbours are read from spos, smass, svel: copies of pos, mass, vel in tree order
+    when ``ordered`` (row k the particle perm[k]), else those arrays themselves. With
     want_lists, a particle that finishes writes its neighbours j != i with r_ij < 2 h_i (in
     the gather's order) to rows[i, :count[i]] (count[i] is the true number even when the
     row is too short to hold them; the caller checks)."""
@@ -191,6 +241,8 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
         bsh = np.empty((3, 512))
         bidx = np.empty(512, np.int64)
         d2 = np.empty(512)
+        ex = np.empty((3, 512))
+        ux = np.empty((3, 512))
         for li in range(ch * chunk, min(nl, (ch + 1) * chunk)):
             leaf = leaves[li]
             reach = 0.0
@@ -210,8 +262,9 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                 rb, mb, jb = np.empty(size), np.empty(size), np.empty(size, np.int64)
                 bpos, bsh = np.empty((3, size)), np.empty((3, size))
                 bidx, d2 = np.empty(size, np.int64), np.empty(size)
-            n_st, wrap = stage_candidates(leaf, reach, cand, nc, pos, perm, start, end, lo,
-                                          hi, box, bpos, bsh, bidx)
+                ex, ux = np.empty((3, size)), np.empty((3, size))
+            n_st, wrap = stage_candidates(leaf, reach, cand, nc, spos, perm, ordered, start,
+                                          end, lo, hi, box, bpos, bsh, bidx)
             for k in range(start[leaf], end[leaf]):
                 i = perm[k]
                 if not pending[i]:
@@ -228,7 +281,7 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                     m += d2[p] < s2
                 for q in range(m):
                     rb[q] = math.sqrt(rb[q])
-                    mb[q] = mass[bidx[jb[q]]]
+                    mb[q] = smass[bidx[jb[q]]]
                 hmax = 0.5 * search[i]
                 hs, conv, r_s, d_s = _solve_h(h[i], mass[i], rb, mb, m, c, hmax, kid, tol,
                                               limited, hfloor, inv_a)
@@ -257,16 +310,33 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                 two_h = 2.0 * hs
                 n_in = 0
                 m_self = 0.0  # the mass at r = 0: i itself (and any particle on top of it)
+                vix, viy, viz = vel[i, 0], vel[i, 1], vel[i, 2]
                 for q in range(m):
                     r = rb[q]
+                    p = jb[q]
+                    b = bidx[p]
                     m_self += mb[q] * (r == 0.0)
                     rb[n_in] = r
                     mb[n_in] = mb[q]
-                    jb[n_in] = jb[q]
+                    jb[n_in] = p
+                    # separations and relative velocities copied contiguously, for the
+                    # vectorised sums below
+                    ex[0, n_in] = (x - bpos[0, p]) + bsh[0, p]
+                    ex[1, n_in] = (y - bpos[1, p]) + bsh[1, p]
+                    ex[2, n_in] = (z - bpos[2, p]) + bsh[2, p]
+                    ux[0, n_in] = vix - svel[b, 0]
+                    ux[1, n_in] = viy - svel[b, 1]
+                    ux[2, n_in] = viz - svel[b, 2]
                     n_in += (r < two_h) & (r > 0.0)
+                if wrap:
+                    for q in range(n_in):
+                        ex[0, q] = periodic_delta(ex[0, q], box[0])
+                        ex[1, q] = periodic_delta(ex[1, q], box[1])
+                        ex[2, q] = periodic_delta(ex[2, q], box[2])
                 if want_lists:
                     for q in range(min(n_in, rows.shape[1])):
-                        rows[i, q] = bidx[jb[q]]
+                        b = bidx[jb[q]]
+                        rows[i, q] = perm[b] if ordered else b
                     count[i] = n_in
                 # W = w(s) / H^3, dW/dr = w'(s) / H^4, dW/dh = -(3 W + r dW/dr) / h with
                 # s = r / H, H = 2h (hybrid.kernels): one division per particle, not three
@@ -278,36 +348,21 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                 if resum:
                     w = w_unit(0.0, kid) * inv_h3
                     r_s, d_s = m_self * w, -3.0 * m_self * w * inv_hs
-                dv = 0.0
-                cx = cy = cz = 0.0
-                zs = 0.0
-                for q in range(n_in):
-                    r = rb[q]
-                    sq = r * inv_big_h
-                    dwdr = dw_unit(sq, kid) * inv_h4
-                    if resum:
+                    for q in range(n_in):
+                        r = rb[q]
+                        sq = r * inv_big_h
                         w = w_unit(sq, kid) * inv_h3
                         r_s += mb[q] * w
+                        dwdr = dw_unit(sq, kid) * inv_h4
                         d_s -= mb[q] * (3.0 * w + r * dwdr) * inv_hs
-                    if want_zeta:
-                        zs += mb[q] * dphi_dh(r, hs, kid)
-                    p = jb[q]
-                    j = bidx[p]
-                    dx = (x - bpos[0, p]) + bsh[0, p]
-                    dy = (y - bpos[1, p]) + bsh[1, p]
-                    dz = (z - bpos[2, p]) + bsh[2, p]
-                    if wrap:
-                        dx = periodic_delta(dx, box[0])
-                        dy = periodic_delta(dy, box[1])
-                        dz = periodic_delta(dz, box[2])
-                    vx = vel[i, 0] - vel[j, 0]
-                    vy = vel[i, 1] - vel[j, 1]
-                    vz = vel[i, 2] - vel[j, 2]
-                    f = mb[q] * dwdr / r
-                    dv -= f * (vx * dx + vy * dy + vz * dz)
-                    cx += f * (vy * dz - vz * dy)
-                    cy += f * (vz * dx - vx * dz)
-                    cz += f * (vx * dy - vy * dx)
+                dv, cx, cy, cz = _velocity_sums(n_in, rb, mb, ex, ux, inv_big_h, kid)
+                dv *= inv_h4
+                cx *= inv_h4
+                cy *= inv_h4
+                cz *= inv_h4
+                zs = _zeta_sum(n_in, rb, mb, inv_big_h, kid) if want_zeta else 0.0
+                # dphi/dh = (2 / H^2) u(s) (hybrid.kernels.dphi_dh_unit), the factor once here
+                zs *= 2.0 * inv_big_h * inv_big_h
                 rho[i] = r_s
                 divv[i] = dv / r_s
                 # Omega_i = 1 - (dh/drho) drho/dh and zeta_i = (dh/drho) sum_j m_j
@@ -440,6 +495,15 @@ def compute_density(pos, mass, h, *, kid, n_ngb, hfloor=0.0, hceiling=math.inf, 
         raise ValueError("compute_density: neighbour lists need a pass over all particles")
     rows, count = lists if lists is not None else (_NO_ROWS, _NO_COUNT)
     chunk = CHUNK_LEAVES
+    # a pass over all particles reads the neighbours from tree-ordered copies (each node's
+    # particles contiguous; the copies cost one gather of N rows); a pass over a few (the
+    # Bridge's substeps) from the arrays themselves, where N rows would cost more than
+    # the pass
+    ordered = active is None
+    if ordered:
+        spos, smass, svel = pos[tree.perm], mass[tree.perm], vel[tree.perm]
+    else:
+        spos, smass, svel = pos, mass, vel
     for round_ in range(max_rounds):
         if active is not None or round_ > 0:
             # only the leaves with work: a pass over a few particles (the Bridge's
@@ -454,7 +518,7 @@ def compute_density(pos, mass, h, *, kid, n_ngb, hfloor=0.0, hceiling=math.inf, 
                       float(n_ngb), float(hfloor), float(h_cap), limited, rho, omega, divv,
                       curlv,
                       zeta is not None, zeta if zeta is not None else rho, float(tol),
-                      lists is not None, rows, count, chunk)
+                      lists is not None, rows, count, chunk, ordered, spos, smass, svel)
         if not pending.any():
             return rho, omega, divv, curlv, tree
         # grow the reach only where needed; finished particles are not revisited

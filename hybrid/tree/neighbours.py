@@ -163,14 +163,21 @@ def stage_capacity(cand, nc, start, end):
 
 
 @nb.njit(cache=True, inline="always")
-def stage_candidates(leaf, reach, cand, nc, pos, perm, start, end, lo, hi, box, bpos, bsh,
-                     bidx):
+def stage_candidates(leaf, reach, cand, nc, pos, perm, ordered, start, end, lo, hi, box,
+                     bpos, bsh, bidx):
     """Copy the particles of one leaf's candidate nodes (``gather``) that lie within reach of
     the leaf's box into contiguous buffers: bpos (3, >= n) their positions, bsh (3, >= n)
-    their period shifts, bidx (>= n) their indices, in the candidates' order. Returns
-    (n, wrap). A particle i of the leaf is then at (bpos[:, p] - x_i) - bsh[:, p] from
-    staged particle p: periodic_delta(pos_j - x_i) to the bit, so the pair lists of the
+    their period shifts, bidx (>= n) their rows of ``pos``, in the candidates' order.
+    Returns (n, wrap). A particle i of the leaf is then at (bpos[:, p] - x_i) - bsh[:, p]
+    from staged particle p: periodic_delta(pos_j - x_i) to the bit, so the pair lists of the
     density pass and the force pass's test on them agree on every pair.
+
+    ``ordered``: pos is in tree order (row k the particle at tree slot k, ``pos[perm]`` of the
+    caller's array), so each node's particles are read as one contiguous run instead of
+    gathered through perm (the density pass over all particles: its staging 12.8 -> 9.2 ms,
+    thesis scene N = 2e4, cubic spline with 40 neighbours, one thread, 2026-12-22); the
+    caller's index of staged particle p is then perm[bidx[p]]. Otherwise pos is the caller's
+    array and bidx[p] its index.
 
     wrap False: each node's particles take the one period image that puts the
     node's centre nearest the leaf's, and that is every pair's minimum image within reach
@@ -208,7 +215,7 @@ def stage_candidates(leaf, reach, cand, nc, pos, perm, start, end, lo, hi, box, 
             sy = _image_shift(0.5 * (lo[node, 1] + hi[node, 1]) - lcy, box[1])
             sz = _image_shift(0.5 * (lo[node, 2] + hi[node, 2]) - lcz, box[2])
         for kk in range(start[node], end[node]):
-            j = perm[kk]
+            j = kk if ordered else perm[kk]
             dx = (pos[j, 0] - lcx) - sx
             dy = (pos[j, 1] - lcy) - sy
             dz = (pos[j, 2] - lcz) - sz

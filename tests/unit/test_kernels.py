@@ -54,3 +54,29 @@ def test_branch_free_softening_factors_equal_the_branched_ones(name):
     f0, p0 = softened_factors(0.0, math.inf, h, 1.0 / h, kid)
     assert f0 == pytest.approx(force_factor(1e-9, h, kid), rel=1e-9)
     assert p0 == pytest.approx(potential_factor(0.0, h, kid), rel=1e-14)
+
+
+@pytest.mark.parametrize("name", list(KERNEL_IDS))
+def test_branch_free_dphi_dh_equals_the_branched_one_and_the_potential(name):
+    # the density pass sums the grad-h softening term with dphi_dh_unit (polynomials in s,
+    # the cubic spline's 1 / (15 s) terms cancelled by hand); it must be dphi_dh to
+    # round-off at every r (both cubic pieces, the joint, 2h, beyond) and -dP/dh of the
+    # potential itself
+    from hybrid.kernels import dphi_dh, dphi_dh_unit, potential_factor
+
+    kid = KERNEL_IDS[name]
+    h = 0.37
+    big_h = 2 * h
+    scale = 2.0 / big_h**2 * 4.0
+    radii = np.concatenate([np.linspace(0.0, 3 * h, 2001), [0.5 * h, h, 2 * h * (1 - 1e-15),
+                                                            2 * h, 2 * h * (1 + 1e-15)]])
+    for r in radii:
+        u = 2.0 / big_h**2 * dphi_dh_unit(r / big_h, kid)
+        assert u == pytest.approx(dphi_dh(r, h, kid), abs=1e-13 * scale), r
+    for r in np.linspace(0.01, 2.5 * h, 41):
+        eps = 1e-6
+        fd = -(potential_factor(r, h + eps, kid) - potential_factor(r, h - eps, kid)) / (2 * eps)
+        u = 2.0 / big_h**2 * dphi_dh_unit(r / big_h, kid)
+        assert u == pytest.approx(fd, abs=1e-7 * scale), r
+    assert dphi_dh_unit(1.0, kid) == pytest.approx(0.0, abs=1e-12)
+    assert dphi_dh_unit(1.7, kid) == pytest.approx(0.0, abs=1e-12)
