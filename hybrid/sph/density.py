@@ -231,6 +231,7 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
     c = n_ngb * 3.0 / (4.0 * math.pi * 8.0)
     inv_a = 1.0 / (hceiling - hfloor) if limited and hceiling < np.inf else 0.0
     dummy = np.zeros(1)
+    periodic = box[0] > 0.0 or box[1] > 0.0 or box[2] > 0.0
     for ch in nb.prange(n_chunks):
         cand = np.empty(256, np.int64)
         stack = np.empty(128, np.int64)
@@ -321,9 +322,13 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                     jb[n_in] = p
                     # separations and relative velocities copied contiguously, for the
                     # vectorised sums below
-                    ex[0, n_in] = (x - bpos[0, p]) + bsh[0, p]
-                    ex[1, n_in] = (y - bpos[1, p]) + bsh[1, p]
-                    ex[2, n_in] = (z - bpos[2, p]) + bsh[2, p]
+                    ex[0, n_in] = x - bpos[0, p]
+                    ex[1, n_in] = y - bpos[1, p]
+                    ex[2, n_in] = z - bpos[2, p]
+                    if periodic:  # bsh is not written in an open box
+                        ex[0, n_in] += bsh[0, p]
+                        ex[1, n_in] += bsh[1, p]
+                        ex[2, n_in] += bsh[2, p]
                     ux[0, n_in] = vix - svel[b, 0]
                     ux[1, n_in] = viy - svel[b, 1]
                     ux[2, n_in] = viz - svel[b, 2]

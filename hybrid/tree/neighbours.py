@@ -167,7 +167,9 @@ def stage_candidates(leaf, reach, cand, nc, pos, perm, ordered, start, end, lo, 
                      bpos, bsh, bidx):
     """Copy the particles of one leaf's candidate nodes (``gather``) that lie within reach of
     the leaf's box into contiguous buffers: bpos (3, >= n) their positions, bsh (3, >= n)
-    their period shifts, bidx (>= n) their rows of ``pos``, in the candidates' order.
+    their period shifts (periodic boxes only: in an open box every shift is 0, and neither
+    this nor staged_dist2 touches bsh), bidx (>= n) their rows of ``pos``, in the
+    candidates' order.
     Returns (n, wrap). A particle i of the leaf is then at (bpos[:, p] - x_i) - bsh[:, p]
     from staged particle p: periodic_delta(pos_j - x_i) to the bit, so the pair lists of the
     density pass and the force pass's test on them agree on every pair.
@@ -206,6 +208,7 @@ def stage_candidates(leaf, reach, cand, nc, pos, perm, ordered, start, end, lo, 
                     and lwz + 0.5 * (hi[node, 2] - lo[node, 2]) + reach >= 0.5 * box[2])):
             wrap = True
     r2 = reach * reach
+    periodic = box[0] > 0.0 or box[1] > 0.0 or box[2] > 0.0
     m = 0
     for q in range(nc):
         node = cand[q]
@@ -230,9 +233,10 @@ def stage_candidates(leaf, reach, cand, nc, pos, perm, ordered, start, end, lo, 
             bpos[0, m] = pos[j, 0]
             bpos[1, m] = pos[j, 1]
             bpos[2, m] = pos[j, 2]
-            bsh[0, m] = sx
-            bsh[1, m] = sy
-            bsh[2, m] = sz
+            if periodic:  # open boxes: no shifts stored, none read (staged_dist2)
+                bsh[0, m] = sx
+                bsh[1, m] = sy
+                bsh[2, m] = sz
             bidx[m] = j
             m += gx * gx + gy * gy + gz * gz < r2
     return m, wrap
@@ -249,11 +253,17 @@ def staged_dist2(x, y, z, bpos, bsh, m, wrap, box, out):
             dy = periodic_delta(bpos[1, p] - y, box[1])
             dz = periodic_delta(bpos[2, p] - z, box[2])
             out[p] = dx * dx + dy * dy + dz * dz
-    else:
+    elif box[0] > 0.0 or box[1] > 0.0 or box[2] > 0.0:
         for p in range(m):
             dx = (bpos[0, p] - x) - bsh[0, p]
             dy = (bpos[1, p] - y) - bsh[1, p]
             dz = (bpos[2, p] - z) - bsh[2, p]
+            out[p] = dx * dx + dy * dy + dz * dz
+    else:  # open box: the shifts are 0 and not stored
+        for p in range(m):
+            dx = bpos[0, p] - x
+            dy = bpos[1, p] - y
+            dz = bpos[2, p] - z
             out[p] = dx * dx + dy * dy + dz * dz
 
 
