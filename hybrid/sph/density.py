@@ -314,25 +314,28 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
                 vix, viy, viz = vel[i, 0], vel[i, 1], vel[i, 2]
                 for q in range(m):
                     r = rb[q]
-                    p = jb[q]
-                    b = bidx[p]
                     m_self += mb[q] * (r == 0.0)
                     rb[n_in] = r
                     mb[n_in] = mb[q]
-                    jb[n_in] = p
-                    # separations and relative velocities copied contiguously, for the
-                    # vectorised sums below
-                    ex[0, n_in] = x - bpos[0, p]
-                    ex[1, n_in] = y - bpos[1, p]
-                    ex[2, n_in] = z - bpos[2, p]
-                    if periodic:  # bsh is not written in an open box
-                        ex[0, n_in] += bsh[0, p]
-                        ex[1, n_in] += bsh[1, p]
-                        ex[2, n_in] += bsh[2, p]
-                    ux[0, n_in] = vix - svel[b, 0]
-                    ux[1, n_in] = viy - svel[b, 1]
-                    ux[2, n_in] = viz - svel[b, 2]
+                    jb[n_in] = jb[q]
                     n_in += (r < two_h) & (r > 0.0)
+                # their separations and relative velocities copied contiguously, for the
+                # vectorised sums below
+                for q in range(n_in):
+                    p = jb[q]
+                    b = bidx[p]
+                    ex[0, q] = x - bpos[0, p]
+                    ex[1, q] = y - bpos[1, p]
+                    ex[2, q] = z - bpos[2, p]
+                    ux[0, q] = vix - svel[b, 0]
+                    ux[1, q] = viy - svel[b, 1]
+                    ux[2, q] = viz - svel[b, 2]
+                if periodic:  # bsh is not written in an open box
+                    for q in range(n_in):
+                        p = jb[q]
+                        ex[0, q] += bsh[0, p]
+                        ex[1, q] += bsh[1, p]
+                        ex[2, q] += bsh[2, p]
                 if wrap:
                     for q in range(n_in):
                         ex[0, q] = periodic_delta(ex[0, q], box[0])
