@@ -340,3 +340,32 @@ def test_periodic_density_and_lists_match_brute_force_minimum_image(n, n_ngb, lx
         assert np.array_equal(np.sort(rows[i, :count[i]]), expected)
         rho_i = np.sum(mass[inside] * kernel_w_np(r[i, inside], h[i], KID))
         assert rho[i] == pytest.approx(rho_i, rel=1e-12)
+
+
+@pytest.mark.parametrize("kid", [0, 1])
+def test_full_pass_and_subset_pass_agree_to_the_bit(kid):
+    # a pass over all particles reads the neighbours from tree-ordered copies, a pass over
+    # some (active) from the arrays themselves (hybrid.sph.density.compute_density): the
+    # same neighbours in the same order, so the same sums to the bit, and the subset's
+    # particles outside the set keep their values
+    gas = _random_gas(seed=5, n=800)
+    pos, vel, mass = gas.pos, gas.vel, gas.mass
+    h0 = np.full(gas.n, 0.3)
+    h_full, z_full = h0.copy(), np.zeros(gas.n)
+    full = compute_density(pos, mass, h_full, kid=kid, n_ngb=64, vel=vel, zeta=z_full)
+    active = np.ones(gas.n, bool)
+    h_sub, z_sub = h0.copy(), np.zeros(gas.n)
+    sub = compute_density(pos, mass, h_sub, kid=kid, n_ngb=64, vel=vel, zeta=z_sub,
+                          active=active)
+    assert np.array_equal(h_full, h_sub)
+    assert np.array_equal(z_full, z_sub)
+    for a, b in zip(full[:4], sub[:4]):
+        assert np.array_equal(a, b)
+    some = np.arange(gas.n) % 3 == 0
+    h_some = h0.copy()
+    h_some[~some] = h_full[~some]
+    out = tuple(np.full(gas.n, -1.0) for _ in range(4))
+    compute_density(pos, mass, h_some, kid=kid, n_ngb=64, vel=vel, active=some, out=out)
+    assert np.array_equal(h_some, h_full)
+    for a, b in zip(full[:4], out):
+        assert np.array_equal(a[some], b[some]) and np.all(b[~some] == -1.0)
