@@ -5,7 +5,7 @@ e_tot - e_fb_cum with feedback must be no larger than the drift of e_tot without
 
     python benchmarks/accuracy/feedback_energy.py [--n 2000] [--t-end 50]
         [--models none,PK,S,T] [--out runs/feedback_energy] [--scene thesis.toml]
-        [--set key=value ...]
+        [--separations 10,10.00001,9.99999] [--set key=value ...]
 
 --scene: a scene of data/scenes (thesis.toml, or thesis_sink.toml: the BH a sink, whose
 ledger e_acc_cum of the energy the swallowed gas took is then part of what is conserved,
@@ -14,6 +14,15 @@ e_tot + e_acc_cum - e_fb_cum; "e_tot" below is e_tot + e_acc_cum).
 Each member is a normal run directory under --out (a finished member is read, not rerun).
 Drift: max - min over the run of e_tot (- e_fb_cum) over |e_tot(0)| (thesis Fig. 3.1's
 measure); also the final value and the feedback energy injected.
+
+--separations: an ensemble. Where the scheme's own energy error over the run (the floor) is
+as large as the energy the feedback injects, one member against one control is decided by
+the realisation: moving the start by 1e-6 of the separation changes a control's drift by
+tens of percent (docs/log/2026-12-17-energy-floor.md). Each model is then run from every
+listed start separation (orbit.separation; members under --out as MODEL_sepVALUE) and the
+comparison is of the ensemble means: mean drift of e_tot - e_fb_cum of each model against
+the mean drift of e_tot of the controls, with the difference in units of its standard
+error sqrt(s_m^2 / n_m + s_c^2 / n_c) (s the sample standard deviations).
 """
 import argparse
 import time
@@ -35,15 +44,23 @@ def main():
     ap.add_argument("--alpha-edd", type=float, default=100.0)
     ap.add_argument("--out", default="runs/feedback_energy")
     ap.add_argument("--scene", default="thesis.toml")
+    ap.add_argument("--separations", default=None,
+                    help="comma-separated start separations (Rsun): an ensemble per model")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     a = ap.parse_args()
     out = Path(a.out)
+    seps = a.separations.split(",") if a.separations else [None]
+    for sep in seps:
+        if sep is not None and not float(sep) > 0:
+            raise SystemExit(f"--separations: {sep!r} is not a positive separation")
     rows = []
-    for model in a.models.split(","):
-        run = out / model
+    for sep, model in [(s, m) for s in seps for m in a.models.split(",")]:
+        run = out / (model if sep is None else f"{model}_sep{sep}")
         sets = [f"star.n_particles={a.n}", f"run.t_end={a.t_end}",
                 f"accretion.model={model}", f"accretion.alpha_edd={a.alpha_edd}",
                 "output.snapshot_dt=1000", "output.checkpoint_dt=1000", *a.set]
+        if sep is not None:
+            sets.append(f"orbit.separation={sep}")
         wall = float("nan")
         done = (run / "diagnostics.csv").exists() and \
             read_diagnostics(run / "diagnostics.csv")["t"][-1] >= a.t_end * (1 - 1e-12)
@@ -55,22 +72,57 @@ def main():
         e0 = abs(d["e_tot"][0])
         e_cons = d["e_tot"] + d["e_acc_cum"]   # e_acc_cum is 0 without a sink
         e = e_cons - d["e_fb_cum"]
-        rows.append((model, np.ptp(e_cons) / e0, np.ptp(e) / e0,
+        rows.append((model, sep, np.ptp(e_cons) / e0, np.ptp(e) / e0,
                      (e[-1] - e[0]) / e0, d["e_fb_cum"][-1] / e0, int(d["steps"][-1]), wall))
-        print(f"{model}: done ({wall:.0f} s)" if not done else f"{model}: read", flush=True)
+        print(f"{run.name}: done ({wall:.0f} s)" if not done else f"{run.name}: read",
+              flush=True)
     print(f"\n{a.scene}, N = {a.n}, alpha_E = {a.alpha_edd:g}, t = 0..{a.t_end:g} "
           f"(each over |e_tot(0)|):")
-    print(f"{'model':9s} {'ptp e_tot':>11s} {'ptp e-e_fb':>11s} {'end e-e_fb':>11s} "
-          f"{'e_fb_cum':>10s} {'steps':>7s} {'wall s':>7s}")
-    for m, p1, p2, end, fb, steps, wall in rows:
-        print(f"{m:9s} {p1:11.3e} {p2:11.3e} {end:+11.3e} {fb:10.3e} {steps:7d} {wall:7.0f}")
-    control = [r for r in rows if r[0] == "none"]
-    if control:
-        ref = control[0][1]
-        for m, _, p2, *_ in rows:
-            if m != "none":
-                print(f"{m}: drift of e_tot - e_fb_cum / control's drift of e_tot = "
-                      f"{p2 / ref:.2f} ({'MET' if p2 <= ref else 'NOT met'})")
+    print(f"{'model':9s} {'separation':>10s} {'ptp e_tot':>11s} {'ptp e-e_fb':>11s} "
+          f"{'end e-e_fb':>11s} {'e_fb_cum':>10s} {'steps':>7s} {'wall s':>7s}")
+    for m, sep, p1, p2, end, fb, steps, wall in rows:
+        print(f"{m:9s} {sep or 'scene':>10s} {p1:11.3e} {p2:11.3e} {end:+11.3e} {fb:10.3e} "
+              f"{steps:7d} {wall:7.0f}")
+    if seps == [None]:
+        control = [r for r in rows if r[0] == "none"]
+        if control:
+            ref = control[0][2]
+            for m, _, _, p2, *_ in rows:
+                if m != "none":
+                    print(f"{m}: drift of e_tot - e_fb_cum / control's drift of e_tot = "
+                          f"{p2 / ref:.2f} ({'MET' if p2 <= ref else 'NOT met'})")
+        return
+    ensemble_report(rows)
+
+
+def ensemble_report(rows):
+    """Means over the realisations: each model's drift of e_tot - e_fb_cum against the
+    controls' drift of e_tot, the difference in units of its standard error."""
+    by_model = {}
+    for m, _, _, p2, *_ in rows:
+        by_model.setdefault(m, []).append(p2)
+    print("\nensemble (drift over |e_tot(0)|; mean, sample standard deviation, members):")
+    for m, v in by_model.items():
+        v = np.asarray(v)
+        sd = v.std(ddof=1) if len(v) > 1 else float("nan")
+        print(f"{m:9s} mean {v.mean():.3e}  sd {sd:.2e}  n {len(v)}")
+    if "none" not in by_model or len(by_model["none"]) < 2:
+        print("no ensemble of controls (model none, >= 2 members): no comparison")
+        return
+    c = np.asarray(by_model["none"])
+    for m, v in by_model.items():
+        if m == "none":
+            continue
+        v = np.asarray(v)
+        if len(v) < 2:
+            print(f"{m}: {len(v)} member, no spread: no comparison")
+            continue
+        diff = v.mean() - c.mean()
+        se = np.sqrt(v.var(ddof=1) / len(v) + c.var(ddof=1) / len(c))
+        verdict = "MET" if diff <= 0 else ("within 2 standard errors" if diff <= 2 * se
+                                           else "NOT met")
+        print(f"{m}: mean drift / controls' mean drift = {v.mean() / c.mean():.2f}, "
+              f"difference {diff:+.2e} = {diff / se:+.2f} standard errors ({verdict})")
 
 
 if __name__ == "__main__":
