@@ -28,12 +28,18 @@ import hybrid
 
 SCENES = Path(__file__).resolve().parents[1] / "data" / "scenes"
 # StarSmasher's CPU build on this machine, 2 MPI ranks, direct gravity, with the BH:
-# N -> (s per step, where the figure is from). At N ~ 2e4 the figure measured side by side
-# with hybrid in one sitting (the host's speed varies by up to 1.6x between days; a quiet
-# 2026-12-14 gave 0.66 s at N = 2e4)
+# N (gas particles; StarSmasher's run has the BH as one more) -> (s per step, where the
+# figure is from). The host's speed varies between days and
+# between machines (issue 20's 0.874 s at N = 19938, 2026-12-14's 0.66 s), so the figures
+# are the ones measured side by side with hybrid in one sitting, hybrid's steps interleaved
+# with StarSmasher's runs: Blackollider's CPU build (jalombar/starsmasher, gfortran 12 -O3
+# -march=native -fallow-argument-mismatch, Open MPI 4.1), the TWIN star relaxed at
+# n = 20000 / 3000, then the encounter (iname 'hyp', mbh 15, sep0 10, bimpact 3.9), median
+# of its own "mainit" per-iteration time (docs/performance.md)
 STARSMASHER = {
-    3000: (0.028, "2026-12-14, docs/performance.md"),
-    19938: (0.874, "issue 20, side by side with hybrid in one sitting; 91% direct gravity"),
+    2988: (0.026, "2026-12-24, side by side with hybrid, 3 runs of 37 iterations"),
+    19938: (0.676, "2026-12-24, side by side with hybrid, 3 runs of 22 iterations; "
+                   "0.672-0.682"),
 }
 
 
@@ -102,7 +108,7 @@ def main():
     else:
         n_ref = min(STARSMASHER, key=lambda n: (abs(n - a.n), -n))
         ref, src = STARSMASHER[n_ref]
-    print(f"  {med:.3f} s/step; StarSmasher CPU (2 ranks) {ref} s/step at N = {n_ref} "
+    print(f"  {med:.4f} s/step; StarSmasher CPU (2 ranks) {ref} s/step at N = {n_ref} "
           f"({src}) -> ratio {med / ref:.3f}"
           + ("" if n_ref == a.n else f" (N differs: {a.n} here)"))
 
