@@ -34,8 +34,9 @@ import numpy as np
 
 from hybrid.kernels import dphi_dh, dphi_dh_unit, dw_unit, w_unit
 from hybrid.tree.kdtree import build_tree
-from hybrid.tree.neighbours import (CHUNK_LEAVES, gather, leaf_nodes, periodic_delta,
-                                    stage_candidates, stage_capacity, staged_dist2)
+from hybrid.tree.neighbours import (CHUNK_LEAVES, gather, is_periodic, leaf_nodes,
+                                    periodic_delta, stage_candidates, stage_capacity,
+                                    staged_dist2)
 
 __all__ = ["compute_density", "h_from_density", "point_mass_zeta", "h_log_slope", "H_LAWS",
            "DensityError"]
@@ -231,7 +232,7 @@ def _density_pass(pos, vel, mass, h, search, pending, leaves, perm, start, end, 
     c = n_ngb * 3.0 / (4.0 * math.pi * 8.0)
     inv_a = 1.0 / (hceiling - hfloor) if limited and hceiling < np.inf else 0.0
     dummy = np.zeros(1)
-    periodic = box[0] > 0.0 or box[1] > 0.0 or box[2] > 0.0
+    periodic = is_periodic(box)
     for ch in nb.prange(n_chunks):
         cand = np.empty(256, np.int64)
         stack = np.empty(128, np.int64)

@@ -54,6 +54,12 @@ def periodic_delta(dx: float, period: float) -> float:
 
 
 @nb.njit(cache=True, inline="always")
+def is_periodic(box) -> bool:
+    """Whether any axis of box (the periods; 0 for an open axis) wraps."""
+    return box[0] > 0.0 or box[1] > 0.0 or box[2] > 0.0
+
+
+@nb.njit(cache=True, inline="always")
 def _box_node_dist2(c, w, lo, hi, node, box):
     """Squared distance between the box of centre c and half-widths w (3-tuples; a point
     has w = 0) and the bounding box of node (minimum image)."""
@@ -208,7 +214,7 @@ def stage_candidates(leaf, reach, cand, nc, pos, perm, ordered, start, end, lo, 
                     and lwz + 0.5 * (hi[node, 2] - lo[node, 2]) + reach >= 0.5 * box[2])):
             wrap = True
     r2 = reach * reach
-    periodic = box[0] > 0.0 or box[1] > 0.0 or box[2] > 0.0
+    periodic = is_periodic(box)
     m = 0
     for q in range(nc):
         node = cand[q]
@@ -253,7 +259,7 @@ def staged_dist2(x, y, z, bpos, bsh, m, wrap, box, out):
             dy = periodic_delta(bpos[1, p] - y, box[1])
             dz = periodic_delta(bpos[2, p] - z, box[2])
             out[p] = dx * dx + dy * dy + dz * dz
-    elif box[0] > 0.0 or box[1] > 0.0 or box[2] > 0.0:
+    elif is_periodic(box):
         for p in range(m):
             dx = (bpos[0, p] - x) - bsh[0, p]
             dy = (bpos[1, p] - y) - bsh[1, p]
