@@ -5,13 +5,14 @@ e_tot - e_fb_cum with feedback must be no larger than the drift of e_tot without
 
     python benchmarks/accuracy/feedback_energy.py [--n 2000] [--t-end 50]
         [--models none,PK,S,T] [--out runs/feedback_energy] [--scene thesis.toml]
-        [--separations 10,10.00001,9.99999] [--set key=value ...]
+        [--separations 10,10.00001,9.99999] [--set key=value ...] [--report-only]
 
 --scene: a scene of data/scenes (thesis.toml, or thesis_sink.toml: the BH a sink, whose
 ledger e_acc_cum of the energy the swallowed gas took is then part of what is conserved,
 e_tot + e_acc_cum - e_fb_cum; "e_tot" below is e_tot + e_acc_cum).
 
-Each member is a normal run directory under --out (a finished member is read, not rerun).
+Each member is a normal run directory under --out (a finished member is read, not rerun;
+with --report-only nothing runs, and a member not finished is left out of the table).
 Drift: max - min over the run of e_tot (- e_fb_cum) over |e_tot(0)| (thesis Fig. 3.1's
 measure); also the final value and the feedback energy injected.
 
@@ -47,6 +48,8 @@ def main():
     ap.add_argument("--separations", default=None,
                     help="comma-separated start separations (Rsun): an ensemble per model")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--report-only", action="store_true",
+                    help="read the finished members, run none")
     a = ap.parse_args()
     out = Path(a.out)
     seps = a.separations.split(",") if a.separations else [None]
@@ -64,6 +67,9 @@ def main():
         wall = float("nan")
         done = (run / "diagnostics.csv").exists() and \
             read_diagnostics(run / "diagnostics.csv")["t"][-1] >= a.t_end * (1 - 1e-12)
+        if not done and a.report_only:
+            print(f"{run.name}: not finished, left out", flush=True)
+            continue
         if not done:
             t0 = time.perf_counter()
             hybrid.run(SCENES / a.scene, run, overrides=sets, overwrite=True)
@@ -81,8 +87,9 @@ def main():
     print(f"{'model':9s} {'separation':>10s} {'ptp e_tot':>11s} {'ptp e-e_fb':>11s} "
           f"{'end e-e_fb':>11s} {'e_fb_cum':>10s} {'steps':>7s} {'wall s':>7s}")
     for m, sep, p1, p2, end, fb, steps, wall in rows:
+        w = "-" if np.isnan(wall) else f"{wall:.0f}"   # "-": read, not run here
         print(f"{m:9s} {sep or 'scene':>10s} {p1:11.3e} {p2:11.3e} {end:+11.3e} {fb:10.3e} "
-              f"{steps:7d} {wall:7.0f}")
+              f"{steps:7d} {w:>7s}")
     if seps == [None]:
         control = [r for r in rows if r[0] == "none"]
         if control:
