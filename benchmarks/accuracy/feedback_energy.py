@@ -6,6 +6,7 @@ e_tot - e_fb_cum with feedback must be no larger than the drift of e_tot without
     python benchmarks/accuracy/feedback_energy.py [--n 2000] [--t-end 50]
         [--models none,PK,S,T] [--out runs/feedback_energy] [--scene thesis.toml]
         [--separations 10,10.00001,9.99999] [--set key=value ...] [--report-only]
+        [--workers 2]
 
 --scene: a scene of data/scenes (thesis.toml, or thesis_sink.toml: the BH a sink, whose
 ledger e_acc_cum of the energy the swallowed gas took is then part of what is conserved,
@@ -26,7 +27,10 @@ the mean drift of e_tot of the controls, with the difference in units of its sta
 error sqrt(s_m^2 / n_m + s_c^2 / n_c) (s the sample standard deviations).
 """
 import argparse
+import multiprocessing
+import os
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -50,13 +54,16 @@ def main():
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--report-only", action="store_true",
                     help="read the finished members, run none")
+    ap.add_argument("--workers", type=int, default=1,
+                    help="members run side by side, each in its own (spawned) process "
+                         "on cores / workers threads")
     a = ap.parse_args()
     out = Path(a.out)
     seps = a.separations.split(",") if a.separations else [None]
     for sep in seps:
         if sep is not None and not float(sep) > 0:
             raise SystemExit(f"--separations: {sep!r} is not a positive separation")
-    rows = []
+    members = []            # (model, separation, run directory, overrides)
     for sep, model in [(s, m) for s in seps for m in a.models.split(",")]:
         run = out / (model if sep is None else f"{model}_sep{sep}")
         sets = [f"star.n_particles={a.n}", f"run.t_end={a.t_end}",
@@ -64,24 +71,23 @@ def main():
                 "output.snapshot_dt=1000", "output.checkpoint_dt=1000", *a.set]
         if sep is not None:
             sets.append(f"orbit.separation={sep}")
-        wall = float("nan")
-        done = (run / "diagnostics.csv").exists() and \
-            read_diagnostics(run / "diagnostics.csv")["t"][-1] >= a.t_end * (1 - 1e-12)
-        if not done and a.report_only:
+        members.append((model, sep, run, sets))
+    todo = [m for m in members if not finished(m[2], a.t_end)]
+    walls = {}
+    if todo and not a.report_only:
+        walls = run_members(a.scene, todo, a.workers)
+    rows = []
+    for model, sep, run, _ in members:
+        if not finished(run, a.t_end):
             print(f"{run.name}: not finished, left out", flush=True)
             continue
-        if not done:
-            t0 = time.perf_counter()
-            hybrid.run(SCENES / a.scene, run, overrides=sets, overwrite=True)
-            wall = time.perf_counter() - t0
         d = read_diagnostics(run / "diagnostics.csv")
         e0 = abs(d["e_tot"][0])
         e_cons = d["e_tot"] + d["e_acc_cum"]   # e_acc_cum is 0 without a sink
         e = e_cons - d["e_fb_cum"]
         rows.append((model, sep, np.ptp(e_cons) / e0, np.ptp(e) / e0,
-                     (e[-1] - e[0]) / e0, d["e_fb_cum"][-1] / e0, int(d["steps"][-1]), wall))
-        print(f"{run.name}: done ({wall:.0f} s)" if not done else f"{run.name}: read",
-              flush=True)
+                     (e[-1] - e[0]) / e0, d["e_fb_cum"][-1] / e0, int(d["steps"][-1]),
+                     walls.get(str(run), float("nan"))))
     print(f"\n{a.scene}, N = {a.n}, alpha_E = {a.alpha_edd:g}, t = 0..{a.t_end:g} "
           f"(each over |e_tot(0)|):")
     print(f"{'model':9s} {'separation':>10s} {'ptp e_tot':>11s} {'ptp e-e_fb':>11s} "
@@ -100,6 +106,44 @@ def main():
                           f"{p2 / ref:.2f} ({'MET' if p2 <= ref else 'NOT met'})")
         return
     ensemble_report(rows)
+
+
+def finished(run: Path, t_end: float) -> bool:
+    return (run / "diagnostics.csv").exists() and \
+        read_diagnostics(run / "diagnostics.csv")["t"][-1] >= t_end * (1 - 1e-12)
+
+
+def _run_one(scene: str, run: str, sets: list, threads: int) -> float:
+    """One member (in a worker process when --workers > 1); its wall time."""
+    import numba
+
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    t0 = time.perf_counter()
+    hybrid.run(SCENES / scene, Path(run), overrides=sets, overwrite=True)
+    return time.perf_counter() - t0
+
+
+def run_members(scene: str, todo, workers: int) -> dict:
+    """Run the members not finished, one after another or on ``workers`` processes (spawn
+    start method: numba's threading layer does not survive a fork); wall times by run."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
+        (os.cpu_count() or 1)
+    walls = {}
+    if workers <= 1:
+        for _, _, run, sets in todo:
+            walls[str(run)] = _run_one(scene, str(run), sets, cores)
+            print(f"{run.name}: done ({walls[str(run)]:.0f} s)", flush=True)
+        return walls
+    threads = max(1, cores // workers)
+    with ProcessPoolExecutor(max_workers=workers,
+                             mp_context=multiprocessing.get_context("spawn")) as pool:
+        futures = {pool.submit(_run_one, scene, str(run), sets, threads): run
+                   for _, _, run, sets in todo}
+        for f in as_completed(futures):
+            run = futures[f]
+            walls[str(run)] = f.result()
+            print(f"{run.name}: done ({walls[str(run)]:.0f} s)", flush=True)
+    return walls
 
 
 def ensemble_report(rows):
