@@ -1,7 +1,7 @@
 """Does the feedback ledger close? The thesis scene with the control (accretion.model =
 "none") and the feedback models at alpha_E = 100 (thesis Fig. 4.2a), to t_end: the drift of
 e_tot - e_fb_cum with feedback must be no larger than the drift of e_tot without it
-(issue 7's acceptance: N = 2000, PK, S, T, t = 50).
+(issue 17's acceptance: N = 2000, PK, S, T, t = 50).
 
     python benchmarks/accuracy/feedback_energy.py [--n 2000] [--t-end 50]
         [--models none,PK,S,T] [--out runs/feedback_energy] [--scene thesis.toml]
@@ -61,8 +61,12 @@ def main():
     out = Path(a.out)
     seps = a.separations.split(",") if a.separations else [None]
     for sep in seps:
-        if sep is not None and not float(sep) > 0:
-            raise SystemExit(f"--separations: {sep!r} is not a positive separation")
+        try:
+            ok = sep is None or float(sep) > 0
+        except ValueError:
+            ok = False
+        if not ok:
+            ap.error(f"--separations: {sep!r} is not a positive separation (Rsun)")
     members = []            # (model, separation, run directory, overrides)
     for sep, model in [(s, m) for s in seps for m in a.models.split(",")]:
         run = out / (model if sep is None else f"{model}_sep{sep}")
