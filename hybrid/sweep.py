@@ -52,7 +52,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 __all__ = ["sweep", "SweepError", "parse_axis", "plan_members", "member_metrics",
-           "RESULT_COLUMNS", "METRICS", "read_results"]
+           "RESULT_COLUMNS", "METRICS", "read_results", "available_cores"]
 
 #: the outcome of each member in results.csv (after name, the parameters, status and error)
 METRICS = ("wall_s", "t_reached", "steps", "t_peri_first", "sep_min_first", "beta",
@@ -375,7 +375,8 @@ def read_results(path: str | Path) -> list[dict]:
 # ------------------------------------------------------------------------------------------
 # executors
 # ------------------------------------------------------------------------------------------
-def _cores() -> int:
+def available_cores() -> int:
+    """The cores this process may run on (its affinity mask where the OS has one)."""
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:          # not on Linux
@@ -531,7 +532,7 @@ def sweep(scene: str | os.PathLike, grid, out: str | os.PathLike, *, zip: bool =
         f"({executor}) in {out}")
     if not todo:
         return [rows[n] for n in order]
-    cores = _cores()
+    cores = available_cores()
     n_workers = int(workers) if workers else min(len(todo), cores)
     threads = max(1, cores // n_workers)
     if warm:

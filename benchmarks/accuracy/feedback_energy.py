@@ -28,7 +28,6 @@ error sqrt(s_m^2 / n_m + s_c^2 / n_c) (s the sample standard deviations).
 """
 import argparse
 import multiprocessing
-import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
@@ -37,6 +36,7 @@ import numpy as np
 
 import hybrid
 from hybrid.io.diagnostics import read_diagnostics
+from hybrid.sweep import available_cores
 
 SCENES = Path(__file__).resolve().parents[2] / "data" / "scenes"
 
@@ -130,8 +130,7 @@ def _run_one(scene: str, run: str, sets: list, threads: int) -> float:
 def run_members(scene: str, todo, workers: int) -> dict:
     """Run the members not finished, one after another or on ``workers`` processes (spawn
     start method: numba's threading layer does not survive a fork); wall times by run."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else \
-        (os.cpu_count() or 1)
+    cores = available_cores()
     walls = {}
     if workers <= 1:
         for _, _, run, sets in todo:
